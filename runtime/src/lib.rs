@@ -8,7 +8,7 @@
 //! |---|---|
 //! | [`board`] | the [`Board`] trait (counters in, commands out, a tick, a safe state) and [`ControlLoop`], the one sampled loop every target runs, with its fault reactions |
 //! | [`control`] | the model-independent half of generated controllers: division by the decoupling term, saturation, super-twisting, anti-windup, and the [`Controller`] trait |
-//! | [`real`] | [`Real`] (`f32`, `f64`) and [`math`], the free functions generated code calls (`math::sin(t0)`), all through `libm` |
+//! | [`real`] | [`Real`] (`f32`, `f64`) and [`math`], the free functions generated code calls (`math::sin(t0)`), through `libm`, except `f32` `sin`, `cos`, `sqrt`: the runtime's own single-precision ones |
 //! | [`status`] | [`Status`], the flags a step reports instead of failing (`SATURATED`, `SINGULAR`, `NON_FINITE`, ...) |
 //! | [`trajectory`] | rest-to-rest references `y*(t)` with analytic derivatives (the paper's Bézier-type polynomial, Sec. II-A) |
 //! | [`estimator`] | velocity and higher derivatives from sampled positions: low-pass difference, Levant's differentiator |

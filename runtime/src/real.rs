@@ -3,7 +3,10 @@
 //!
 //! Why a trait of our own: `f32::sin` and friends live in `std`, which a
 //! `no_std` firmware does not have, so every transcendental function here goes
-//! through [`libm`] (`libm::sinf` for `f32`, `libm::sin` for `f64`). Generated
+//! through [`libm`] (`libm::sin` for `f64`), except `f32`'s `sin`, `cos` and
+//! `sqrt`, which are the runtime's own single-precision ones (`real/single.rs`:
+//! a few dozen FPU instructions on a Cortex-M4F where `libm`'s cost hundreds,
+//! relative error under 2e-7 up to [`F32_REDUCTION_LIMIT`] rad). Generated
 //! code calls the free functions in [`math`] (`::liectl_runtime::math::sin(t0)`)
 //! so that it never depends on which methods are inherent on a float type.
 //!
@@ -129,9 +132,12 @@ fn powi_by_squaring<T: Real>(x: T, n: i32) -> T {
     if n < 0 { T::ONE / result } else { result }
 }
 
+mod single;
+pub use single::REDUCTION_LIMIT as F32_REDUCTION_LIMIT;
+
 macro_rules! impl_real {
-    ($t:ty, $sin:ident, $cos:ident, $tan:ident, $exp:ident, $expm1:ident, $ln:ident,
-     $sqrt:ident, $sinh:ident, $cosh:ident, $tanh:ident, $atan:ident, $fabs:ident,
+    ($t:ty, $sin:path, $cos:path, $tan:ident, $exp:ident, $expm1:ident, $ln:ident,
+     $sqrt:path, $sinh:ident, $cosh:ident, $tanh:ident, $atan:ident, $fabs:ident,
      $pow:ident, $copysign:ident, $fmin:ident, $fmax:ident) => {
         impl Real for $t {
             const ZERO: Self = 0.0;
@@ -150,11 +156,11 @@ macro_rules! impl_real {
             }
             #[inline]
             fn sin(self) -> Self {
-                libm::$sin(self)
+                $sin(self)
             }
             #[inline]
             fn cos(self) -> Self {
-                libm::$cos(self)
+                $cos(self)
             }
             #[inline]
             fn tan(self) -> Self {
@@ -174,7 +180,7 @@ macro_rules! impl_real {
             }
             #[inline]
             fn sqrt(self) -> Self {
-                libm::$sqrt(self)
+                $sqrt(self)
             }
             #[inline]
             fn sinh(self) -> Self {
@@ -230,10 +236,46 @@ macro_rules! impl_real {
     };
 }
 
+// f32's sin, cos and sqrt are the runtime's own (see `single`): fast on an MCU's
+// single-precision FPU, and the same bits on every target.
 impl_real!(
-    f32, sinf, cosf, tanf, expf, expm1f, logf, sqrtf, sinhf, coshf, tanhf, atanf, fabsf, powf, copysignf, fminf, fmaxf
+    f32,
+    single::sin,
+    single::cos,
+    tanf,
+    expf,
+    expm1f,
+    logf,
+    single::sqrt,
+    sinhf,
+    coshf,
+    tanhf,
+    atanf,
+    fabsf,
+    powf,
+    copysignf,
+    fminf,
+    fmaxf
 );
-impl_real!(f64, sin, cos, tan, exp, expm1, log, sqrt, sinh, cosh, tanh, atan, fabs, pow, copysign, fmin, fmax);
+impl_real!(
+    f64,
+    libm::sin,
+    libm::cos,
+    tan,
+    exp,
+    expm1,
+    log,
+    libm::sqrt,
+    sinh,
+    cosh,
+    tanh,
+    atan,
+    fabs,
+    pow,
+    copysign,
+    fmin,
+    fmax
+);
 
 /// Free-function spellings of the [`Real`] methods, for generated code.
 ///

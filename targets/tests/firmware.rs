@@ -1,8 +1,11 @@
 //! `liectl emit --target cortex-m4f`, end to end through the real toolchain: the paper's
 //! firmware crates are emitted, built for `thumbv7em-none-eabihf` and run on QEMU's
-//! `mps2-an386`, where the plant is integrated on the emulated Cortex-M4F; their ISI must
-//! agree with the desktop simulator's run of the same scenario with the same generated
-//! controller in `f32` to 1%. The STM32F4 board must build.
+//! `mps2-an386`, where the plant is integrated on the emulated Cortex-M4F. Their reports
+//! must equal those of the same crates built for this computer (the desktop twin) exactly,
+//! and their ISI must agree with the desktop simulator's run of the same scenario with the
+//! same generated controller in `f32`: to 1% with ideal sensing, inside the simulator's
+//! own spread through the encoders. The runtime's f32 math is checked on the M4F too, and
+//! the STM32F4 board must build.
 //!
 //! Nothing here is skipped: a missing `qemu-system-arm` or Rust target fails the test
 //! (`scripts/test.sh` installs both). The crates share one target dir, so the runtime and
@@ -17,6 +20,10 @@ use std::process::Command;
 use std::sync::Mutex;
 
 liectl_runtime::model!("../examples/flexible_joint.lie");
+
+/// The inputs and checks of the math-check firmware, evaluated here on the desktop too.
+#[path = "math-check/src/check.rs"]
+mod math_check;
 
 const TARGET: &str = "thumbv7em-none-eabihf";
 
@@ -146,8 +153,21 @@ fn paper_ideal_scenario() -> PathBuf {
 }
 
 /// The desktop simulator's ISI on `scenario_path` with the generated controller in `f32`,
-/// from the scenario's initial state with theta1 moved by each of `offsets` (rad).
+/// from the scenario's initial state with theta1 moved by each of `offsets` (rad), the
+/// runs shared among the cores.
 fn desktop(controller: &str, scenario_path: &Path, offsets: &[f64]) -> Vec<f64> {
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).min(offsets.len()).max(1);
+    let chunk = offsets.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        let runs: Vec<_> = offsets
+            .chunks(chunk)
+            .map(|part| scope.spawn(move || desktop_runs(controller, scenario_path, part)))
+            .collect();
+        runs.into_iter().flat_map(|run| run.join().unwrap()).collect()
+    })
+}
+
+fn desktop_runs(controller: &str, scenario_path: &Path, offsets: &[f64]) -> Vec<f64> {
     let path = root().join("examples/flexible_joint.lie");
     let file = SourceFile::read(&path).unwrap();
     let compiled =
@@ -171,6 +191,17 @@ fn desktop(controller: &str, scenario_path: &Path, offsets: &[f64]) -> Vec<f64> 
         .collect()
 }
 
+/// The host's target triple (`rustc -vV`), for building the firmware crate's desktop twin.
+fn host_triple() -> String {
+    let out = Command::new("rustc").arg("-vV").output().expect("run rustc -vV");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    text.lines().find_map(|l| l.strip_prefix("host: ")).expect("rustc -vV names the host").to_string()
+}
+
+/// Runs the firmware on QEMU and its desktop twin (the same crate built for this computer,
+/// `cargo run --release --target HOST`): the twin must report exactly what the emulated
+/// M4F reports, figure for figure, since the runtime's `f32` arithmetic is the same bits
+/// on both. The firmware's ISI.
 fn firmware_isi(controller: &str, scenario: &Path) -> f64 {
     require_toolchain();
     let dir = emit(controller, scenario);
@@ -180,36 +211,42 @@ fn firmware_isi(controller: &str, scenario: &Path) -> f64 {
     assert_eq!(report.exit_code, Some(0), "tracked, so QEMU exits with 0: {report:?}");
     assert_eq!(report.get("fault"), "none");
     assert_eq!(report.number("samples"), 18_001.0);
+    let twin = cargo(&dir, &["run", "--release", "-q", "--target", &host_triple()]);
+    let twin = Report { text: String::from_utf8_lossy(&twin.stdout).into_owned(), exit_code: twin.status.code() };
+    for key in ["samples", "isi", "max_abs_error", "status", "fault", "tracked"] {
+        assert_eq!(twin.get(key), report.get(key), "`{key}`: the desktop twin {twin:?}, QEMU {report:?}");
+    }
+    assert_eq!(twin.exit_code, report.exit_code);
     report.number("isi")
 }
 
 /// Through the encoders, the ISI of a run is a statistic of which count boundaries the arm
-/// happens to cross, and moves by percents when the start moves by a nanoradian (measured
-/// on the desktop: fl 1%, ism 2%, sm 20% for theta1(0) = 1e-9 rad instead of 0). So the
-/// firmware's ISI is compared with the desktop's own spread over starting angles inside
-/// the first count, widened by `tolerance`; the difference to the unperturbed run is
-/// printed. For fl the tolerance is 1%. For ism it is 25%: the same `ControlLoop` in `f32`
-/// gives 1.24e-4 on x86-64 and 1.09e-4 on QEMU, in `f64` 1.329e-4 (the desktop's, to four
-/// digits), so the rounding of `f32` alone moves this ISI by 20%.
-fn paper_through_the_encoders(controller: &str, tolerance: f64) {
+/// happens to cross: a perturbation of 1e-8 anywhere (a start angle moved by a
+/// nanoradian, one DAC code rounded in `f32` instead of `f64`) changes it by percents
+/// (measured over 60 start angles inside the first count: ism from 1.13e-4 to 1.50e-4,
+/// the unperturbed run 1.33e-4, the firmware 1.24e-4; fl from 5.39e-5 to 5.52e-5). The desktop simulator senses in `f64`, the firmware
+/// in `f32`, so their runs are two draws of that statistic, not the same computation (the
+/// same computation is the desktop twin, equal to the last digit). So the firmware's ISI
+/// must lie inside the desktop simulator's range over starting angles inside the first
+/// count, with its `f32` controller; the difference to the unperturbed run is printed.
+fn paper_through_the_encoders(controller: &str) {
     let scenario = root().join("examples/scenarios/paper.toml");
     let isi = firmware_isi(controller, &scenario);
-    let offsets = [0.0, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4];
+    let count = 2.0 * std::f64::consts::PI / 4000.0;
+    let offsets: Vec<f64> = (0..60).map(|i| count * f64::from(i) / 60.0).collect();
     let desktop = desktop(controller, &scenario, &offsets);
     let lo = desktop.iter().cloned().fold(f64::INFINITY, f64::min);
     let hi = desktop.iter().cloned().fold(0.0, f64::max);
     eprintln!(
-        "{controller}, paper scenario: ISI firmware {isi:.5e}, desktop f32 {:.5e} ({:+.2}%), desktop over theta1(0) in [0, 1e-4]: {lo:.5e} ..= {hi:.5e}",
+        "{controller}, paper scenario: ISI firmware {isi:.5e}, desktop f32 {:.5e} ({:+.2}%), desktop over theta1(0) in the first count: {lo:.5e} ..= {hi:.5e}",
         desktop[0],
         100.0 * (isi - desktop[0]) / desktop[0]
     );
-    assert!(
-        isi >= (1.0 - tolerance) * lo && isi <= (1.0 + tolerance) * hi,
-        "{controller}: firmware ISI {isi} outside the desktop's {desktop:?}"
-    );
+    assert!(isi >= lo && isi <= hi, "{controller}: firmware ISI {isi} outside the desktop's {desktop:?}");
 }
 
-/// With nothing quantized the runs are deterministic enough for a plain comparison: 1%.
+/// With nothing quantized the runs are deterministic enough for a plain comparison with
+/// the desktop simulator: 1%.
 fn paper_with_ideal_sensing(controller: &str) {
     let scenario = paper_ideal_scenario();
     let isi = firmware_isi(controller, &scenario);
@@ -257,23 +294,56 @@ fn instructions_per_step(controller: &str) -> (u64, u64, f64, u64) {
     (field("spans") as u64, field("min") as u64, field("mean"), field("max") as u64)
 }
 
+/// The size in bytes of the firmware's out-of-line step, `measure::liectl_controller_step`.
+fn step_code_bytes(controller: &str) -> u64 {
+    let elf = work_dir().join("target").join(TARGET).join(format!("release/flexible-joint-{controller}-firmware"));
+    let out = Command::new("arm-none-eabi-nm").args(["-S", "-C"]).arg(&elf).output().expect("arm-none-eabi-nm");
+    let symbols = String::from_utf8_lossy(&out.stdout).into_owned();
+    let line = symbols.lines().find(|l| l.ends_with("::liectl_controller_step")).expect("the step symbol");
+    u64::from_str_radix(line.split_whitespace().nth(1).unwrap(), 16).unwrap()
+}
+
 #[test]
 fn paper_fl_on_qemu_matches_the_desktop_simulator() {
     paper_with_ideal_sensing("fl");
-    paper_through_the_encoders("fl", 0.01);
-    // The paper run's 18,001 steps, each counted. Measured: min 204, mean 1982, max 2759;
-    // libm's sinf and cosf are most of it (the minimum is a step whose angles take their
-    // small-argument shortcut).
+    paper_through_the_encoders("fl");
+    // The paper run's 18,001 steps, each counted (deterministic: an instruction count, not
+    // a time). Measured with the runtime's f32 sin/cos: min 195, mean 202, max 204, and
+    // 1224 B of code; with libm's sinf/cosf it was 1982 on average and 4.6 KB. The issue's
+    // budget is 300 instructions and 2 KiB.
     let (spans, min, mean, max) = instructions_per_step("fl");
     eprintln!("fl: instructions per step on the M4F: min {min}, mean {mean:.1}, max {max} ({spans} steps)");
     assert_eq!(spans, 18_001);
-    assert!(min > 50 && max < 10_000 && mean > min as f64, "{min} {mean} {max}");
+    assert!(min > 50 && mean > min as f64, "{min} {mean} {max}");
+    assert!(max < 300, "the FL step's budget is 300 instructions: {max}");
+    let code = step_code_bytes("fl");
+    assert!(code < 2048, "the FL step's budget is 2 KiB of code: {code} B");
+}
+
+/// `targets/tests/math-check`: the runtime's f32 `sin`, `cos` and `sqrt` over 100,000
+/// inputs on the emulated Cortex-M4F (FPU and `VSQRT.F32`), which checks their errors
+/// against software `f64` there and hashes every result; the desktop evaluates the same
+/// inputs and must get the same hash: the firmware and the desktop compute the same bits.
+#[test]
+fn the_runtime_f32_math_is_accurate_on_the_m4f_and_identical_to_the_desktop() {
+    require_toolchain();
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/math-check");
+    let report = run_on_qemu(&dir);
+    eprintln!("math check on QEMU:\n{}", report.text);
+    assert_eq!(report.exit_code, Some(0), "{report:?}");
+    assert_eq!(report.number("count"), f64::from(math_check::COUNT));
+    assert!(report.number("worst_sin") < 2e-7 && report.number("worst_cos") < 2e-7, "{report:?}");
+    assert_eq!(report.number("sqrt_misrounded"), 0.0);
+    let desktop = math_check::run();
+    assert_eq!(report.get("hash"), format!("{:08x}", desktop.hash), "the M4F and the desktop differ: {desktop:?}");
+    assert_eq!(report.number("worst_sin"), desktop.worst_sin);
+    assert_eq!(report.number("worst_cos"), desktop.worst_cos);
 }
 
 #[test]
 fn paper_ism_on_qemu_matches_the_desktop_simulator() {
     paper_with_ideal_sensing("ism");
-    paper_through_the_encoders("ism", 0.25);
+    paper_through_the_encoders("ism");
 }
 
 #[test]

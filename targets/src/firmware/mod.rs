@@ -218,6 +218,11 @@ fn scenario_rs(request: &Request) -> String {
     let _ = writeln!(w, "use liectl_runtime::{{EncoderChannel, EstimatorConfig, Limits, LoopConfig, Profile}};");
     let _ = writeln!(w);
     let _ = writeln!(w, "/// The control period.\npub const DT: f32 = {};", f32_literal(sc.sample_time));
+    let _ = writeln!(
+        w,
+        "/// The same period in `f64`, the simulated plant's (`board::qemu`): `DT` rounded to `f32`\n/// would make its clock run fast or slow.\npub const PLANT_DT: f64 = {:?};",
+        sc.sample_time
+    );
     let _ = writeln!(w, "/// The run has `SAMPLES + 1` samples, at `t_k = k DT`, k = 0..=SAMPLES ({} s).", sc.duration);
     let _ = writeln!(w, "pub const SAMPLES: u32 = {};", sc.samples);
     let _ = writeln!(

@@ -11,13 +11,16 @@ use core::hint::black_box;
 use liectl_runtime::{Controller, Status, Telemetry};
 
 /// How far below the stack pointer the paint reaches, bytes.
+#[cfg(target_os = "none")]
 const PAINT_BYTES: usize = 2048;
+#[cfg(target_os = "none")]
 const PAINT: u32 = 0x5a5a_a5a5;
 
 /// A controller whose every step is measured.
 pub struct Measured<C> {
     law: C,
     /// The most stack one step used, bytes.
+    #[cfg_attr(not(target_os = "none"), allow(dead_code))]
     pub stack_bytes: usize,
 }
 
@@ -59,6 +62,17 @@ impl<C: Controller<f32, S, I, R>, const S: usize, const I: usize, const R: usize
         self.law.reset();
     }
 
+    #[cfg(not(target_os = "none"))]
+    fn step(&mut self, x: &[f32; S], reference: &[f32; R], dt: f32) -> [f32; I] {
+        // The desktop twin: the same step between the same markers, no stack paint.
+        let (x, reference, dt) = (black_box(*x), black_box(*reference), black_box(dt));
+        liectl_step_begin();
+        let u = liectl_controller_step(&mut self.law, &x, &reference, dt);
+        liectl_step_end();
+        black_box(u)
+    }
+
+    #[cfg(target_os = "none")]
     fn step(&mut self, x: &[f32; S], reference: &[f32; R], dt: f32) -> [f32; I] {
         let sp = cortex_m::register::msp::read() as usize;
         // Paint from 64 bytes below the stack pointer (this frame's red zone is not used on
