@@ -84,6 +84,20 @@ fn all_five_from_the_model_text(bencher: divan::Bencher) {
     });
 }
 
+/// The same, the five runs side by side on the machine's cores (`Simulation::run_all`),
+/// as `liectl sim --controller all` does.
+#[divan::bench(sample_count = 5, sample_size = 1)]
+fn all_five_from_the_model_text_on_every_core(bencher: divan::Bencher) {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    bencher.bench_local(|| {
+        let (compiled, sim) = setup();
+        let names: Vec<String> = CONTROLLERS.map(String::from).into();
+        let mut controllers = liectl_targets::sim::controllers_for(&compiled, &names).expect("the paper controllers");
+        let traces = sim.run_all(&mut controllers, cores);
+        divan::black_box(traces.iter().map(|t| t.summary.isi).sum::<f64>())
+    });
+}
+
 /// The paper plant's f and g (`f ++ g`, 23 operations) at one state, as the plant used to
 /// run them (`Program::build` and `Program::eval_into`), and as it runs them now.
 mod plant_evaluation {

@@ -202,7 +202,7 @@ impl<C, const N: usize, const M: usize, const R: usize> Generated<C, N, M, R> {
     }
 }
 
-impl<C: liectl_runtime::Controller<f64, N, M, R>, const N: usize, const M: usize, const R: usize>
+impl<C: liectl_runtime::Controller<f64, N, M, R> + Send, const N: usize, const M: usize, const R: usize>
     crate::sim::SimController for Generated<C, N, M, R>
 {
     fn name(&self) -> &str {

@@ -410,7 +410,7 @@ fn sim_command(
         Err(e) => return usage_error(format_args!("cannot read `{}`: {e}", scenario_path.display())),
     };
     let base = scenario_path.parent().unwrap_or(Path::new("."));
-    let mut simulation = match sim::Simulation::load(analyzed, &scenario_file, base) {
+    let simulation = match sim::Simulation::load(analyzed, &scenario_file, base) {
         Ok(s) => s,
         Err(e) => {
             e.eprint();
@@ -431,7 +431,8 @@ fn sim_command(
         }
     };
     diag::eprint(&model_file, analyzed.diagnostics.iter());
-    let traces: Vec<sim::Trace> = controllers.iter_mut().map(|c| simulation.run(c.as_mut())).collect();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let traces: Vec<sim::Trace> = simulation.run_all(&mut controllers, cores);
     if let Some(out) = csv {
         for trace in &traces {
             let path = sim::report::csv_path(out, &trace.controller, traces.len() > 1);

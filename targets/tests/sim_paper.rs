@@ -4,6 +4,7 @@
 
 mod sim_common;
 
+use liectl_dsl::source::SourceFile;
 use liectl_targets::sim::scenario::Sensing;
 use sim_common::*;
 use std::f64::consts::TAU;
@@ -106,4 +107,29 @@ fn the_pendulum_perturbs_the_linearized_arm() {
     assert!(error(2.9).abs() > 1e-3, "the servo's masses alone offset the tip");
     assert!(error(7.5).abs() > 2.0 * error(2.9).abs(), "moving the mass out offsets it more");
     assert!((error(9.9) - error(2.9)).abs() < 0.2 * error(2.9).abs(), "back in, back to the first offset");
+}
+
+#[test]
+fn runs_side_by_side_are_the_runs_one_after_the_other() {
+    // `liectl sim --controller all` runs the controllers on the machine's cores, each
+    // thread on its own copy of the plant: every trace must be the sequential one, bit for
+    // bit, and in the controllers' order.
+    let path = example("flexible_joint.lie");
+    let file = SourceFile::read(&path).unwrap();
+    let compiled = liectl_dsl::compile(&file, &Default::default()).unwrap_or_else(|_| panic!("compiles"));
+    let mut sim = shipped_scenario(&compiled.analyzed, "paper.toml");
+    sim.scenario.samples = 3000;
+    let names: Vec<String> = ["fl", "ifl", "sm", "ism", "pid", "zero"].map(String::from).into();
+    let mut controllers = liectl_targets::sim::controllers_for(&compiled, &names).unwrap();
+    let sequential: Vec<_> = controllers.iter_mut().map(|c| sim.run(c.as_mut())).collect();
+    for threads in [1, 2, 4] {
+        let parallel = sim.run_all(&mut controllers, threads);
+        assert_eq!(parallel.len(), names.len());
+        for (p, s) in parallel.iter().zip(&sequential) {
+            assert_eq!(p.controller, s.controller);
+            assert_eq!(p.summary.isi.to_bits(), s.summary.isi.to_bits(), "{} with {threads} threads", p.controller);
+            assert_eq!(p.states, s.states, "{} with {threads} threads", p.controller);
+            assert_eq!(p.inputs, s.inputs);
+        }
+    }
 }

@@ -21,8 +21,11 @@
 use liectl_dsl::{Analyzed, Compiled};
 use liectl_runtime::Status;
 
-/// A discrete-time controller as the simulator runs it.
-pub trait SimController {
+/// A discrete-time controller as the simulator runs it. `Send`, so that runs of several
+/// controllers can go on the machine's cores side by side ([`Simulation::run_all`]).
+///
+/// [`Simulation::run_all`]: super::Simulation::run_all
+pub trait SimController: Send {
     /// The name the CSV file, the table, the JSON and the plot legend use.
     fn name(&self) -> &str;
 

@@ -32,7 +32,7 @@ use liectl_dsl::model::Model;
 use liectl_dsl::sym::{Builder, ExprId, SymbolId, Tape};
 
 /// A model's dynamics ready to evaluate and integrate.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Plant {
     tape: Tape,
     states: usize,

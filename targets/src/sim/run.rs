@@ -30,7 +30,7 @@ use liectl_runtime::{Isi, Status};
 use std::path::Path;
 
 /// A scenario ready to run on a plant, for any number of controllers.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Simulation {
     pub scenario: Scenario,
     plant: Plant,
@@ -179,6 +179,37 @@ impl Simulation {
     /// `sum_i (r_i + 1)`: the length of the reference vector a controller gets.
     pub fn reference_len(&self) -> usize {
         self.relative_degrees.iter().map(|r| r + 1).sum()
+    }
+
+    /// Runs the scenario with each of `controllers`, on up to `threads` cores side by side
+    /// (each thread on its own copy of the plant, taking the next controller not yet run):
+    /// the traces in the controllers' order, each the same, bit for bit, as [`run`](Self::run)
+    /// gives.
+    pub fn run_all(&self, controllers: &mut [Box<dyn SimController>], threads: usize) -> Vec<Trace> {
+        let threads = threads.clamp(1, controllers.len().max(1));
+        if threads == 1 {
+            let mut sim = self.clone();
+            return controllers.iter_mut().map(|c| sim.run(c.as_mut())).collect();
+        }
+        let work = std::sync::Mutex::new(controllers.iter_mut().enumerate());
+        let mut traces: Vec<(usize, Trace)> = std::thread::scope(|scope| {
+            let workers: Vec<_> = (0..threads)
+                .map(|_| {
+                    scope.spawn(|| {
+                        let mut sim = self.clone();
+                        let mut done = Vec::new();
+                        loop {
+                            let next = work.lock().unwrap_or_else(|e| e.into_inner()).next();
+                            let Some((index, controller)) = next else { break done };
+                            done.push((index, sim.run(controller.as_mut())));
+                        }
+                    })
+                })
+                .collect();
+            workers.into_iter().flat_map(|w| w.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+        });
+        traces.sort_by_key(|(i, _)| *i);
+        traces.into_iter().map(|(_, t)| t).collect()
     }
 
     /// Runs the scenario with `controller` (reset first).
