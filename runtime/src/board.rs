@@ -23,6 +23,13 @@
 //! A state no encoder reads or estimates is 0 (a board that measures more overrides
 //! [`Board::read_states`]).
 //!
+//! **Sizes.** The loop is written once, in [`SliceLoop`], over slices the caller owns
+//! ([`LoopStorage`]), with the hardware and the controller behind [`SliceBoard`] and
+//! [`SliceController`]: a target that loads its model at run time (`liectl run` on a
+//! data-acquisition card) allocates that storage once and runs it. [`ControlLoop`] is the
+//! same loop over arrays it owns, its sizes const generics, for [`Board`] and
+//! [`Controller`] (the firmware); each of its calls lends its arrays to a [`SliceLoop`].
+//!
 //! **Faults.** A sample whose status intersects [`LoopConfig::trip`] (by default:
 //! [`Status::NON_FINITE`] in the measured state, the reference or the command,
 //! [`Status::SINGULAR`] from the controller, [`Status::ENCODER_JUMP`],
@@ -198,9 +205,334 @@ impl<T: Real> Estimator<T> {
     }
 }
 
+/// One encoder's running state: its unwrapped count and its velocity estimator.
+#[derive(Clone, Copy, Debug)]
+pub struct Axis<T> {
+    encoder: Encoder,
+    estimator: Estimator<T>,
+}
+
+impl<T: Real> Axis<T> {
+    /// `None` if the encoder's configuration is invalid ([`Encoder::new`]).
+    pub fn new(channel: &EncoderChannel<T>) -> Option<Self> {
+        Some(Axis { encoder: Encoder::new(channel.config)?, estimator: Estimator::new(channel.estimator) })
+    }
+
+    /// The encoder, with its unwrapped count.
+    pub fn encoder(&self) -> &Encoder {
+        &self.encoder
+    }
+}
+
+/// Where a loop is: the next sample's index, the first fault, the flags seen.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress<T> {
+    sample: u32,
+    fault: Option<Fault<T>>,
+    seen: Status,
+}
+
+impl<T> Default for Progress<T> {
+    fn default() -> Self {
+        Progress { sample: 0, fault: None, seen: Status::empty() }
+    }
+}
+
+/// The hardware as [`SliceLoop`] sees it: [`Board`] with its sizes known at run time (a
+/// data-acquisition card configured from a file). The slices have the loop's lengths.
+pub trait SliceBoard<T> {
+    /// Fills `raw` (one entry per encoder) with the hardware counters ([`Board::read_counters`]).
+    fn read_counters(&mut self, raw: &mut [u32]);
+
+    /// [`Board::read_states`].
+    fn read_states(&mut self, _x: &mut [T]) {}
+
+    /// [`Board::write`]: one command per input.
+    fn write(&mut self, u: &[T]);
+
+    /// [`Board::wait_for_tick`].
+    fn wait_for_tick(&mut self) -> bool;
+
+    /// [`Board::safe_state`].
+    fn safe_state(&mut self);
+}
+
+/// A controller as [`SliceLoop`] runs it: [`Controller`] with its sizes known at run time
+/// (an interpreted controller).
+pub trait SliceController<T> {
+    /// [`Controller::reset`].
+    fn reset(&mut self);
+
+    /// One control sample ([`Controller::step`]): writes the command into `u` and returns
+    /// the step's status.
+    fn step(&mut self, x: &[T], reference: &[T], dt: T, u: &mut [T]) -> Status;
+}
+
+/// Everything fixed about a [`SliceLoop`]: [`LoopConfig`] and the references, borrowed.
+#[derive(Clone, Copy, Debug)]
+pub struct SliceConfig<'a, T, const MOVES: usize> {
+    /// The sample time, s.
+    pub dt: T,
+    pub encoders: &'a [EncoderChannel<T>],
+    /// Each input's limits.
+    pub limits: &'a [Limits<T>],
+    /// The flags that trip the loop ([`LoopConfig::DEFAULT_TRIP`]).
+    pub trip: Status,
+    /// Output `i`'s reference, of which the controller gets derivatives up to
+    /// `relative_degrees[i]`.
+    pub references: &'a [Profile<T, MOVES>],
+    pub relative_degrees: &'a [usize],
+}
+
+/// What a [`SliceLoop`] works in: one [`Axis`] and one raw counter per encoder, the state,
+/// reference and command of the current sample, and the loop's [`Progress`].
+#[derive(Debug)]
+pub struct LoopStorage<'a, T> {
+    pub axes: &'a mut [Axis<T>],
+    pub raw: &'a mut [u32],
+    pub state: &'a mut [T],
+    pub reference: &'a mut [T],
+    pub command: &'a mut [T],
+    pub progress: &'a mut Progress<T>,
+}
+
+/// What [`SliceLoop::step`] returns; the sample's state, reference and command are in
+/// [`SliceLoop::state`], [`SliceLoop::reference`] and [`SliceLoop::command`].
+#[derive(Clone, Copy, Debug)]
+pub struct SliceSample<T> {
+    /// `k`.
+    pub index: u32,
+    /// `t_k`, s.
+    pub time: T,
+    /// Every flag of this sample.
+    pub status: Status,
+    /// Whether the loop is tripped after this sample.
+    pub tripped: bool,
+}
+
+/// The sampled control loop over borrowed storage, for sizes known only at run time: what
+/// [`ControlLoop`] runs (it is this loop over its own arrays), and what a target that loads
+/// its model at run time runs over storage it allocated once.
+#[derive(Debug)]
+pub struct SliceLoop<'a, T, const MOVES: usize> {
+    config: SliceConfig<'a, T, MOVES>,
+    storage: LoopStorage<'a, T>,
+}
+
+/// Why a loop cannot be built (checked before it runs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoopError {
+    /// `dt` is not finite and positive.
+    SampleTime,
+    /// An encoder's configuration is invalid ([`Encoder::new`]).
+    Encoder { encoder: usize },
+    /// An encoder names a state beyond the controller's.
+    State { encoder: usize },
+    /// `sum(r_i + 1)` is not the reference's length.
+    ReferenceLength,
+    /// A [`LoopStorage`] slice's length does not fit the configuration (one axis and raw
+    /// counter per encoder, one command per limit, one reference per relative degree).
+    Storage,
+}
+
+impl<'a, T: Real, const MOVES: usize> SliceLoop<'a, T, MOVES> {
+    /// A loop over `storage`, whose axes are (re)made from `config.encoders`; the
+    /// controller has `storage.state.len()` states, `storage.command.len()` inputs and
+    /// a reference of `storage.reference.len()` values.
+    pub fn new(config: SliceConfig<'a, T, MOVES>, storage: LoopStorage<'a, T>) -> Result<Self, LoopError> {
+        let encoders = config.encoders.len();
+        let lengths_fit = storage.axes.len() == encoders
+            && storage.raw.len() == encoders
+            && storage.command.len() == config.limits.len()
+            && config.references.len() == config.relative_degrees.len();
+        if !lengths_fit {
+            return Err(LoopError::Storage);
+        }
+        if !(config.dt.is_finite() && config.dt > T::ZERO) {
+            return Err(LoopError::SampleTime);
+        }
+        if config.relative_degrees.iter().map(|r| r + 1).sum::<usize>() != storage.reference.len() {
+            return Err(LoopError::ReferenceLength);
+        }
+        let states = storage.state.len();
+        for (j, (channel, axis)) in config.encoders.iter().zip(storage.axes.iter_mut()).enumerate() {
+            *axis = Axis::new(channel).ok_or(LoopError::Encoder { encoder: j })?;
+            if channel.state >= states || !channel.velocity.is_none_or(|v| v < states) {
+                return Err(LoopError::State { encoder: j });
+            }
+        }
+        Ok(SliceLoop { config, storage })
+    }
+
+    /// [`ControlLoop::start`].
+    pub fn start<B, C>(&mut self, board: &mut B, controller: &mut C)
+    where
+        B: SliceBoard<T> + ?Sized,
+        C: SliceController<T> + ?Sized,
+    {
+        let storage = &mut self.storage;
+        board.read_counters(storage.raw);
+        for ((axis, channel), &raw) in storage.axes.iter_mut().zip(self.config.encoders).zip(storage.raw.iter()) {
+            axis.encoder.reset(raw, channel.home_count);
+            axis.estimator.reset(axis.encoder.counts_to_angle::<T>(channel.home_count));
+        }
+        controller.reset();
+        *storage.progress = Progress::default();
+    }
+
+    /// [`ControlLoop::step`]: one sample (see the module doc).
+    pub fn step<B, C>(&mut self, board: &mut B, controller: &mut C) -> SliceSample<T>
+    where
+        B: SliceBoard<T> + ?Sized,
+        C: SliceController<T> + ?Sized,
+    {
+        let config = self.config;
+        let s = &mut self.storage;
+        let dt = config.dt;
+        let index = s.progress.sample;
+        let time = T::from_f64(index as f64 * dt.to_f64());
+        let mut status = Status::empty();
+        let mut reason = None;
+
+        // Sensors.
+        s.state.fill(T::ZERO);
+        board.read_counters(s.raw);
+        let axes = s.axes.iter_mut().zip(config.encoders).zip(s.raw.iter());
+        for (j, ((axis, channel), &raw)) in axes.enumerate() {
+            let (count, flags) = axis.encoder.update(raw);
+            if flags.contains(Status::ENCODER_JUMP) && reason.is_none() {
+                reason = Some(FaultReason::EncoderJump { encoder: j });
+            }
+            status |= flags;
+            let angle = axis.encoder.counts_to_angle::<T>(count);
+            if let Some(x) = s.state.get_mut(channel.state) {
+                *x = angle;
+            }
+            if let Some(v) = channel.velocity {
+                let velocity = if index == 0 {
+                    T::ZERO
+                } else {
+                    let (velocity, flags) = axis.estimator.update(angle, dt);
+                    status |= flags;
+                    velocity
+                };
+                if let Some(x) = s.state.get_mut(v) {
+                    *x = velocity;
+                }
+            }
+        }
+        board.read_states(s.state);
+
+        // Reference.
+        s.reference.fill(T::ZERO);
+        let mut offset = 0;
+        for (profile, &degree) in config.references.iter().zip(config.relative_degrees) {
+            let slot = s.reference.get_mut(offset..offset + degree + 1).unwrap_or(&mut []);
+            status |= profile.eval(time, slot);
+            offset += degree + 1;
+        }
+        if !(s.state.iter().all(|v| v.is_finite()) && s.reference.iter().all(|v| v.is_finite())) {
+            status |= Status::NON_FINITE;
+            reason = reason.or(Some(FaultReason::NonFiniteMeasurement));
+        }
+
+        // Controller and saturation.
+        let controller_status = controller.step(s.state, s.reference, dt, s.command);
+        status |= controller_status;
+        if controller_status.contains(Status::SINGULAR) {
+            reason = reason.or(Some(FaultReason::Singular));
+        }
+        for (u, limits) in s.command.iter_mut().zip(config.limits) {
+            if !u.is_finite() {
+                reason = reason.or(Some(FaultReason::NonFiniteCommand));
+            }
+            let (v, flags) = saturate_with_status(*u, limits.lo, limits.hi);
+            *u = v;
+            status |= flags;
+        }
+        if controller_status.contains(Status::NON_FINITE) {
+            reason = reason.or(Some(FaultReason::NonFiniteCommand));
+        }
+
+        let trips = |status: Status| status.intersects(config.trip);
+        if s.progress.fault.is_none() && trips(status) {
+            s.progress.fault =
+                Some(Fault { sample: index, time, reason: reason.unwrap_or(FaultReason::Other), status });
+            board.safe_state();
+        }
+        let write_safe = |command: &mut [T]| {
+            for (u, limits) in command.iter_mut().zip(config.limits) {
+                *u = limits.safe();
+            }
+        };
+        if s.progress.fault.is_some() {
+            write_safe(s.command);
+        }
+        board.write(s.command);
+
+        if board.wait_for_tick() {
+            status |= Status::DEADLINE_MISSED;
+            if s.progress.fault.is_none() && trips(status) {
+                s.progress.fault = Some(Fault { sample: index, time, reason: FaultReason::DeadlineMissed, status });
+                board.safe_state();
+                write_safe(s.command);
+                board.write(s.command);
+            }
+        }
+        s.progress.seen |= status;
+        s.progress.sample = s.progress.sample.saturating_add(1);
+        SliceSample { index, time, status, tripped: s.progress.fault.is_some() }
+    }
+
+    /// [`ControlLoop::clear_fault`].
+    pub fn clear_fault<C: SliceController<T> + ?Sized>(&mut self, controller: &mut C) {
+        self.storage.progress.fault = None;
+        controller.reset();
+        for axis in self.storage.axes.iter_mut() {
+            axis.estimator.reset(axis.encoder.angle::<T>());
+        }
+    }
+
+    /// The state the controller saw at the last sample.
+    pub fn state(&self) -> &[T] {
+        self.storage.state
+    }
+
+    /// The last sample's reference.
+    pub fn reference(&self) -> &[T] {
+        self.storage.reference
+    }
+
+    /// The command the last sample wrote (saturated; the safe output when tripped).
+    pub fn command(&self) -> &[T] {
+        self.storage.command
+    }
+
+    /// The encoders, with their unwrapped counts.
+    pub fn axes(&self) -> &[Axis<T>] {
+        self.storage.axes
+    }
+
+    /// [`ControlLoop::fault`].
+    pub fn fault(&self) -> Option<Fault<T>> {
+        self.storage.progress.fault
+    }
+
+    /// [`ControlLoop::status_seen`].
+    pub fn status_seen(&self) -> Status {
+        self.storage.progress.seen
+    }
+
+    /// [`ControlLoop::samples`].
+    pub fn samples(&self) -> u32 {
+        self.storage.progress.sample
+    }
+}
+
 /// The sampled control loop: `ENCODERS` encoders, a controller with `STATES` states,
 /// `INPUTS` inputs and a reference of `REF_LEN` values for `OUTPUTS` outputs, each
-/// output's reference a [`Profile`] of up to `MOVES` segments.
+/// output's reference a [`Profile`] of up to `MOVES` segments. It is a [`SliceLoop`] over
+/// arrays it owns.
 #[derive(Debug)]
 pub struct ControlLoop<
     T,
@@ -216,24 +548,84 @@ pub struct ControlLoop<
     controller: C,
     references: [Profile<T, MOVES>; OUTPUTS],
     relative_degrees: [usize; OUTPUTS],
-    encoders: [Encoder; ENCODERS],
-    estimators: [Estimator<T>; ENCODERS],
-    sample: u32,
-    fault: Option<Fault<T>>,
-    seen: Status,
+    axes: [Axis<T>; ENCODERS],
+    progress: Progress<T>,
 }
 
-/// Why a loop cannot be built (checked before it runs).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum LoopError {
-    /// `dt` is not finite and positive.
-    SampleTime,
-    /// An encoder's configuration is invalid ([`Encoder::new`]).
-    Encoder { encoder: usize },
-    /// An encoder names a state beyond `STATES`.
-    State { encoder: usize },
-    /// `sum(r_i + 1) != REF_LEN`.
-    ReferenceLength,
+/// Buffers for one sample of a [`ControlLoop`].
+struct Buffers<T, const ENCODERS: usize, const STATES: usize, const INPUTS: usize, const REF_LEN: usize> {
+    raw: [u32; ENCODERS],
+    state: [T; STATES],
+    reference: [T; REF_LEN],
+    command: [T; INPUTS],
+}
+
+impl<T: Real, const ENCODERS: usize, const STATES: usize, const INPUTS: usize, const REF_LEN: usize>
+    Buffers<T, ENCODERS, STATES, INPUTS, REF_LEN>
+{
+    fn new() -> Self {
+        Buffers {
+            raw: [0; ENCODERS],
+            state: [T::ZERO; STATES],
+            reference: [T::ZERO; REF_LEN],
+            command: [T::ZERO; INPUTS],
+        }
+    }
+}
+
+/// A [`Board`] seen as a [`SliceBoard`].
+struct FixedBoard<'b, B, const ENCODERS: usize, const INPUTS: usize>(&'b mut B);
+
+impl<T: Real, B: Board<T, ENCODERS, INPUTS>, const ENCODERS: usize, const INPUTS: usize> SliceBoard<T>
+    for FixedBoard<'_, B, ENCODERS, INPUTS>
+{
+    fn read_counters(&mut self, raw: &mut [u32]) {
+        for (slot, value) in raw.iter_mut().zip(self.0.read_counters()) {
+            *slot = value;
+        }
+    }
+
+    fn read_states(&mut self, x: &mut [T]) {
+        self.0.read_states(x);
+    }
+
+    fn write(&mut self, u: &[T]) {
+        self.0.write(&padded(u));
+    }
+
+    fn wait_for_tick(&mut self) -> bool {
+        self.0.wait_for_tick()
+    }
+
+    fn safe_state(&mut self) {
+        self.0.safe_state();
+    }
+}
+
+/// A [`Controller`] seen as a [`SliceController`].
+struct FixedController<'c, C, const STATES: usize, const INPUTS: usize, const REF_LEN: usize>(&'c mut C);
+
+impl<T: Real, C, const STATES: usize, const INPUTS: usize, const REF_LEN: usize> SliceController<T>
+    for FixedController<'_, C, STATES, INPUTS, REF_LEN>
+where
+    C: Controller<T, STATES, INPUTS, REF_LEN>,
+{
+    fn reset(&mut self) {
+        self.0.reset();
+    }
+
+    fn step(&mut self, x: &[T], reference: &[T], dt: T, u: &mut [T]) -> Status {
+        let command = self.0.step(&padded(x), &padded(reference), dt);
+        for (slot, value) in u.iter_mut().zip(command) {
+            *slot = value;
+        }
+        self.0.status()
+    }
+}
+
+/// `values` as an array (the loop's slices have the array's length; a missing entry is 0).
+fn padded<T: Real, const N: usize>(values: &[T]) -> [T; N] {
+    core::array::from_fn(|i| values.get(i).copied().unwrap_or(T::ZERO))
 }
 
 impl<
@@ -256,157 +648,71 @@ impl<
         references: [Profile<T, MOVES>; OUTPUTS],
         relative_degrees: [usize; OUTPUTS],
     ) -> Result<Self, LoopError> {
-        if !(config.dt.is_finite() && config.dt > T::ZERO) {
-            return Err(LoopError::SampleTime);
-        }
-        if relative_degrees.iter().map(|r| r + 1).sum::<usize>() != REF_LEN {
-            return Err(LoopError::ReferenceLength);
-        }
-        let mut encoders = [Encoder::new(EncoderConfig { counts_per_rev: 1, counter_bits: 32, max_jump_counts: 0 })
-            .ok_or(LoopError::Encoder { encoder: 0 })?; ENCODERS];
-        for (j, channel) in config.encoders.iter().enumerate() {
-            encoders[j] = Encoder::new(channel.config).ok_or(LoopError::Encoder { encoder: j })?;
-            let velocity_ok = channel.velocity.is_none_or(|v| v < STATES);
-            if channel.state >= STATES || !velocity_ok {
-                return Err(LoopError::State { encoder: j });
-            }
-        }
-        let estimators = core::array::from_fn(|j| Estimator::new(config.encoders[j].estimator));
-        Ok(ControlLoop {
-            config,
-            controller,
-            references,
-            relative_degrees,
-            encoders,
-            estimators,
-            sample: 0,
-            fault: None,
-            seen: Status::empty(),
-        })
+        // Any valid axis; SliceLoop::new makes each from its channel.
+        let placeholder = EncoderChannel {
+            config: EncoderConfig { counts_per_rev: 1, counter_bits: 32, max_jump_counts: 0 },
+            state: 0,
+            velocity: None,
+            estimator: EstimatorConfig::LowPass { cutoff_hz: T::ONE },
+            home_count: 0,
+        };
+        let mut axes = [Axis::new(&placeholder).ok_or(LoopError::Encoder { encoder: 0 })?; ENCODERS];
+        let mut progress = Progress::default();
+        let mut buffers = Buffers::<T, ENCODERS, STATES, INPUTS, REF_LEN>::new();
+        let slice_config = slice_config(&config, &references, &relative_degrees);
+        SliceLoop::new(slice_config, storage(&mut axes, &mut progress, &mut buffers))?;
+        Ok(ControlLoop { config, controller, references, relative_degrees, axes, progress })
     }
 
     /// Homes the encoders at the board's current counters (each at its
     /// [`EncoderChannel::home_count`]), starts the estimators at rest there, resets the
     /// controller and the sample clock, and clears any fault.
     pub fn start<B: Board<T, ENCODERS, INPUTS>>(&mut self, board: &mut B) {
-        let raw = board.read_counters();
-        for (j, channel) in self.config.encoders.iter().enumerate() {
-            self.encoders[j].reset(raw[j], channel.home_count);
-            self.estimators[j].reset(self.encoders[j].counts_to_angle::<T>(channel.home_count));
-        }
-        self.controller.reset();
-        self.sample = 0;
-        self.fault = None;
-        self.seen = Status::empty();
+        let mut buffers = Buffers::<T, ENCODERS, STATES, INPUTS, REF_LEN>::new();
+        let mut controller = FixedController::<C, STATES, INPUTS, REF_LEN>(&mut self.controller);
+        let config = slice_config(&self.config, &self.references, &self.relative_degrees);
+        let storage = storage(&mut self.axes, &mut self.progress, &mut buffers);
+        SliceLoop { config, storage }.start(&mut FixedBoard(board), &mut controller);
     }
 
     /// One sample: read, estimate, reference, step, saturate, write, then wait for the
     /// next tick (see the module doc).
     pub fn step<B: Board<T, ENCODERS, INPUTS>>(&mut self, board: &mut B) -> Sample<T, STATES, INPUTS, REF_LEN> {
-        let dt = self.config.dt;
-        let index = self.sample;
-        let time = T::from_f64(index as f64 * dt.to_f64());
-        let mut status = Status::empty();
-        let mut reason = None;
-
-        // Sensors.
-        let mut state = [T::ZERO; STATES];
-        let raw = board.read_counters();
-        for (j, channel) in self.config.encoders.iter().enumerate() {
-            let (count, s) = self.encoders[j].update(raw[j]);
-            if s.contains(Status::ENCODER_JUMP) && reason.is_none() {
-                reason = Some(FaultReason::EncoderJump { encoder: j });
-            }
-            status |= s;
-            let angle = self.encoders[j].counts_to_angle::<T>(count);
-            state[channel.state] = angle;
-            if let Some(v) = channel.velocity {
-                state[v] = if index == 0 {
-                    T::ZERO
-                } else {
-                    let (velocity, s) = self.estimators[j].update(angle, dt);
-                    status |= s;
-                    velocity
-                };
-            }
+        let mut buffers = Buffers::<T, ENCODERS, STATES, INPUTS, REF_LEN>::new();
+        let mut controller = FixedController::<C, STATES, INPUTS, REF_LEN>(&mut self.controller);
+        let config = slice_config(&self.config, &self.references, &self.relative_degrees);
+        let storage = storage(&mut self.axes, &mut self.progress, &mut buffers);
+        let sample = SliceLoop { config, storage }.step(&mut FixedBoard(board), &mut controller);
+        Sample {
+            index: sample.index,
+            time: sample.time,
+            state: buffers.state,
+            reference: buffers.reference,
+            command: buffers.command,
+            status: sample.status,
+            tripped: sample.tripped,
         }
-        board.read_states(&mut state);
-
-        // Reference.
-        let mut reference = [T::ZERO; REF_LEN];
-        let mut offset = 0;
-        for (profile, &degree) in self.references.iter().zip(&self.relative_degrees) {
-            let slot = reference.get_mut(offset..offset + degree + 1).unwrap_or(&mut []);
-            status |= profile.eval(time, slot);
-            offset += degree + 1;
-        }
-        if !(state.iter().all(|v| v.is_finite()) && reference.iter().all(|v| v.is_finite())) {
-            status |= Status::NON_FINITE;
-            reason = reason.or(Some(FaultReason::NonFiniteMeasurement));
-        }
-
-        // Controller and saturation.
-        let mut command = self.controller.step(&state, &reference, dt);
-        let controller_status = self.controller.status();
-        status |= controller_status;
-        if controller_status.contains(Status::SINGULAR) {
-            reason = reason.or(Some(FaultReason::Singular));
-        }
-        for (u, limits) in command.iter_mut().zip(&self.config.limits) {
-            if !u.is_finite() {
-                reason = reason.or(Some(FaultReason::NonFiniteCommand));
-            }
-            let (v, s) = saturate_with_status(*u, limits.lo, limits.hi);
-            *u = v;
-            status |= s;
-        }
-        if controller_status.contains(Status::NON_FINITE) {
-            reason = reason.or(Some(FaultReason::NonFiniteCommand));
-        }
-
-        let safe = self.config.limits.map(Limits::safe);
-        let trip_mask = self.config.trip;
-        let trips = |status: Status| status.intersects(trip_mask);
-        if self.fault.is_none() && trips(status) {
-            self.trip(board, index, time, status, reason.unwrap_or(FaultReason::Other));
-        }
-        if self.fault.is_some() {
-            command = safe;
-        }
-        board.write(&command);
-
-        if board.wait_for_tick() {
-            status |= Status::DEADLINE_MISSED;
-            if self.fault.is_none() && trips(status) {
-                self.trip(board, index, time, status, FaultReason::DeadlineMissed);
-                command = safe;
-                board.write(&command);
-            }
-        }
-        self.seen |= status;
-        self.sample = self.sample.saturating_add(1);
-        Sample { index, time, state, reference, command, status, tripped: self.fault.is_some() }
     }
 
     /// The first fault since [`start`](Self::start) or the last
     /// [`clear_fault`](Self::clear_fault).
     pub fn fault(&self) -> Option<Fault<T>> {
-        self.fault
+        self.progress.fault
     }
 
     /// Resumes control after a fault: the controller starts over (integrals zero), and the
     /// estimators at rest at the current angles. The encoders keep their counts.
     pub fn clear_fault(&mut self) {
-        self.fault = None;
-        self.controller.reset();
-        for (j, estimator) in self.estimators.iter_mut().enumerate() {
-            estimator.reset(self.encoders[j].angle::<T>());
-        }
+        let mut buffers = Buffers::<T, ENCODERS, STATES, INPUTS, REF_LEN>::new();
+        let mut controller = FixedController::<C, STATES, INPUTS, REF_LEN>(&mut self.controller);
+        let config = slice_config(&self.config, &self.references, &self.relative_degrees);
+        let storage = storage(&mut self.axes, &mut self.progress, &mut buffers);
+        SliceLoop { config, storage }.clear_fault(&mut controller);
     }
 
     /// Every flag seen since [`start`](Self::start).
     pub fn status_seen(&self) -> Status {
-        self.seen
+        self.progress.seen
     }
 
     /// The controller (for its telemetry, or to retune it).
@@ -421,19 +727,37 @@ impl<
 
     /// The next sample's index `k`.
     pub fn samples(&self) -> u32 {
-        self.sample
+        self.progress.sample
     }
+}
 
-    fn trip<B: Board<T, ENCODERS, INPUTS>>(
-        &mut self,
-        board: &mut B,
-        sample: u32,
-        time: T,
-        status: Status,
-        reason: FaultReason,
-    ) {
-        self.fault = Some(Fault { sample, time, reason, status });
-        board.safe_state();
+fn slice_config<'a, T: Copy, const ENCODERS: usize, const INPUTS: usize, const MOVES: usize>(
+    config: &'a LoopConfig<T, ENCODERS, INPUTS>,
+    references: &'a [Profile<T, MOVES>],
+    relative_degrees: &'a [usize],
+) -> SliceConfig<'a, T, MOVES> {
+    SliceConfig {
+        dt: config.dt,
+        encoders: &config.encoders,
+        limits: &config.limits,
+        trip: config.trip,
+        references,
+        relative_degrees,
+    }
+}
+
+fn storage<'a, T, const ENCODERS: usize, const STATES: usize, const INPUTS: usize, const REF_LEN: usize>(
+    axes: &'a mut [Axis<T>],
+    progress: &'a mut Progress<T>,
+    buffers: &'a mut Buffers<T, ENCODERS, STATES, INPUTS, REF_LEN>,
+) -> LoopStorage<'a, T> {
+    LoopStorage {
+        axes,
+        raw: &mut buffers.raw,
+        state: &mut buffers.state,
+        reference: &mut buffers.reference,
+        command: &mut buffers.command,
+        progress,
     }
 }
 
@@ -667,6 +991,69 @@ mod tests {
         run(&mut board, &mut lp, 100);
         assert!(lp.fault().is_none());
         assert!(lp.status_seen().contains(Status::DEADLINE_MISSED));
+    }
+
+    #[test]
+    fn a_slice_loop_runs_what_the_control_loop_runs() {
+        // The same run through ControlLoop and through a SliceLoop over caller storage,
+        // with a glitch that trips both: every sample agrees bit for bit.
+        let (mut fixed_board, mut slice_board) = (SimBoard::new(), SimBoard::new());
+        fixed_board.glitch = Some((700, 400));
+        slice_board.glitch = fixed_board.glitch;
+        let mut fixed = control_loop(pd());
+        let mut law = pd();
+        let config = fixed.config;
+        let references = fixed.references;
+        let placeholder = Axis::new(&config.encoders[0]).unwrap();
+        let (mut axes, mut raw, mut state, mut reference, mut command) =
+            ([placeholder], [0u32], [0.0; 2], [0.0; 3], [0.0; 1]);
+        let mut progress = Progress::default();
+        let storage = LoopStorage {
+            axes: &mut axes,
+            raw: &mut raw,
+            state: &mut state,
+            reference: &mut reference,
+            command: &mut command,
+            progress: &mut progress,
+        };
+        let slice_config = slice_config(&config, &references, &[2]);
+        let mut sliced = SliceLoop::new(slice_config, storage).unwrap();
+        fixed.start(&mut fixed_board);
+        let mut controller = FixedController::<Pd, 2, 1, 3>(&mut law);
+        sliced.start(&mut FixedBoard(&mut slice_board), &mut controller);
+        for _ in 0..1000 {
+            let a = fixed.step(&mut fixed_board);
+            let b = sliced.step(&mut FixedBoard(&mut slice_board), &mut controller);
+            assert_eq!((a.index, a.status, a.tripped), (b.index, b.status, b.tripped));
+            assert_eq!(a.command.map(f64::to_bits), [sliced.command()[0].to_bits()]);
+            for (x, y) in a.state.iter().zip(sliced.state()) {
+                assert_eq!(x.to_bits(), y.to_bits());
+            }
+        }
+        assert_eq!(fixed.fault(), sliced.fault());
+        assert_eq!(sliced.fault().map(|f| f.reason), Some(FaultReason::EncoderJump { encoder: 0 }));
+        assert_eq!(fixed_board.theta.to_bits(), slice_board.theta.to_bits());
+    }
+
+    #[test]
+    fn slice_storage_must_fit_the_configuration() {
+        let fixed = control_loop(pd());
+        let config = fixed.config;
+        let references = fixed.references;
+        let placeholder = Axis::new(&config.encoders[0]).unwrap();
+        let (mut axes, mut raw, mut state, mut reference, mut command) =
+            ([placeholder], [0u32; 2], [0.0; 2], [0.0; 3], [0.0; 1]);
+        let mut progress = Progress::default();
+        let storage = LoopStorage {
+            axes: &mut axes,
+            raw: &mut raw,
+            state: &mut state,
+            reference: &mut reference,
+            command: &mut command,
+            progress: &mut progress,
+        };
+        let result = SliceLoop::new(slice_config(&config, &references, &[2]), storage);
+        assert_eq!(result.err(), Some(LoopError::Storage));
     }
 
     #[test]

@@ -6,7 +6,7 @@
 //!
 //! | module | what it holds |
 //! |---|---|
-//! | [`board`] | the [`Board`] trait (counters in, commands out, a tick, a safe state) and [`ControlLoop`], the one sampled loop every target runs, with its fault reactions |
+//! | [`board`] | the [`Board`] trait (counters in, commands out, a tick, a safe state) and [`ControlLoop`], the one sampled loop every target runs, with its fault reactions; [`SliceLoop`], the same loop with run-time sizes |
 //! | [`control`] | the model-independent half of generated controllers: division by the decoupling term, saturation, super-twisting, anti-windup, and the [`Controller`] trait |
 //! | [`real`] | [`Real`] (`f32`, `f64`) and [`math`], the free functions generated code calls (`math::sin(t0)`), all through `libm` |
 //! | [`status`] | [`Status`], the flags a step reports instead of failing (`SATURATED`, `SINGULAR`, `NON_FINITE`, ...) |
@@ -41,7 +41,10 @@ pub mod sensor;
 pub mod status;
 pub mod trajectory;
 
-pub use board::{Board, ControlLoop, EncoderChannel, EstimatorConfig, Fault, FaultReason, LoopConfig, Sample};
+pub use board::{
+    Axis, Board, ControlLoop, EncoderChannel, EstimatorConfig, Fault, FaultReason, LoopConfig, LoopStorage, Progress,
+    Sample, SliceBoard, SliceConfig, SliceController, SliceLoop, SliceSample,
+};
 pub use control::{Controller, Limits, Telemetry};
 pub use estimator::{Estimate, ImplicitLevant, Levant, LevantConfig, LowPassConfig, LowPassDifferentiator};
 pub use integrator::{Integrator, IntegratorConfig, Rule, Saturation};
