@@ -33,7 +33,8 @@
 //! **Faults.** A sample whose status intersects [`LoopConfig::trip`] (by default:
 //! [`Status::NON_FINITE`] in the measured state, the reference or the command,
 //! [`Status::SINGULAR`] from the controller, [`Status::ENCODER_JUMP`],
-//! [`Status::DEADLINE_MISSED`]) *trips* the loop: it writes the safe output (each input's
+//! [`Status::DEADLINE_MISSED`], [`Status::HARDWARE`] from a [`SliceBoard`] whose read or
+//! write failed) *trips* the loop: it writes the safe output (each input's
 //! 0 clamped into its limits), calls [`Board::safe_state`], and records the first
 //! [`Fault`] (sample, time and reason). A tripped loop stays safe, writing the safe output
 //! every sample and still reading the sensors, until [`ControlLoop::clear_fault`]: a rig
@@ -110,6 +111,8 @@ pub enum FaultReason {
     EncoderJump { encoder: usize },
     /// The sample ran past its tick.
     DeadlineMissed,
+    /// A read from or a write to the hardware failed.
+    Hardware,
     /// Another flag the configuration trips on.
     Other,
 }
@@ -139,13 +142,14 @@ pub struct LoopConfig<T, const ENCODERS: usize, const INPUTS: usize> {
 }
 
 impl<T, const ENCODERS: usize, const INPUTS: usize> LoopConfig<T, ENCODERS, INPUTS> {
-    /// `NON_FINITE | SINGULAR | ENCODER_JUMP | DEADLINE_MISSED`. Saturation is normal
-    /// operation and an estimator's reset is not a fault.
+    /// `NON_FINITE | SINGULAR | ENCODER_JUMP | DEADLINE_MISSED | HARDWARE`. Saturation is
+    /// normal operation and an estimator's reset is not a fault.
     pub const DEFAULT_TRIP: Status = Status::from_bits(
         Status::NON_FINITE.bits()
             | Status::SINGULAR.bits()
             | Status::ENCODER_JUMP.bits()
-            | Status::DEADLINE_MISSED.bits(),
+            | Status::DEADLINE_MISSED.bits()
+            | Status::HARDWARE.bits(),
     );
 }
 
@@ -241,14 +245,16 @@ impl<T> Default for Progress<T> {
 /// The hardware as [`SliceLoop`] sees it: [`Board`] with its sizes known at run time (a
 /// data-acquisition card configured from a file). The slices have the loop's lengths.
 pub trait SliceBoard<T> {
-    /// Fills `raw` (one entry per encoder) with the hardware counters ([`Board::read_counters`]).
-    fn read_counters(&mut self, raw: &mut [u32]);
+    /// Fills `raw` (one entry per encoder) with the hardware counters
+    /// ([`Board::read_counters`]). A counter that cannot be read keeps its last value and
+    /// the result has [`Status::HARDWARE`].
+    fn read_counters(&mut self, raw: &mut [u32]) -> Status;
 
     /// [`Board::read_states`].
     fn read_states(&mut self, _x: &mut [T]) {}
 
-    /// [`Board::write`]: one command per input.
-    fn write(&mut self, u: &[T]);
+    /// [`Board::write`]: one command per input; [`Status::HARDWARE`] if a write failed.
+    fn write(&mut self, u: &[T]) -> Status;
 
     /// [`Board::wait_for_tick`].
     fn wait_for_tick(&mut self) -> bool;
@@ -371,7 +377,8 @@ impl<'a, T: Real, const MOVES: usize> SliceLoop<'a, T, MOVES> {
         C: SliceController<T> + ?Sized,
     {
         let storage = &mut self.storage;
-        board.read_counters(storage.raw);
+        // A failed read here homes at the held value; the first sample reports it.
+        let _ = board.read_counters(storage.raw);
         for ((axis, channel), &raw) in storage.axes.iter_mut().zip(self.config.encoders).zip(storage.raw.iter()) {
             axis.encoder.reset(raw, channel.home_count);
             axis.estimator.reset(axis.encoder.counts_to_angle::<T>(channel.home_count));
@@ -396,7 +403,11 @@ impl<'a, T: Real, const MOVES: usize> SliceLoop<'a, T, MOVES> {
 
         // Sensors.
         s.state.fill(T::ZERO);
-        board.read_counters(s.raw);
+        let hardware = board.read_counters(s.raw);
+        if hardware.contains(Status::HARDWARE) {
+            reason = Some(FaultReason::Hardware);
+        }
+        status |= hardware;
         let axes = s.axes.iter_mut().zip(config.encoders).zip(s.raw.iter());
         for (j, ((axis, channel), &raw)) in axes.enumerate() {
             let (count, flags) = axis.encoder.update(raw);
@@ -468,7 +479,14 @@ impl<'a, T: Real, const MOVES: usize> SliceLoop<'a, T, MOVES> {
         if s.progress.fault.is_some() {
             write_safe(s.command);
         }
-        board.write(s.command);
+        let written = board.write(s.command);
+        status |= written;
+        if s.progress.fault.is_none() && trips(written) {
+            s.progress.fault = Some(Fault { sample: index, time, reason: FaultReason::Hardware, status });
+            board.safe_state();
+            write_safe(s.command);
+            let _ = board.write(s.command);
+        }
 
         if board.wait_for_tick() {
             status |= Status::DEADLINE_MISSED;
@@ -476,7 +494,7 @@ impl<'a, T: Real, const MOVES: usize> SliceLoop<'a, T, MOVES> {
                 s.progress.fault = Some(Fault { sample: index, time, reason: FaultReason::DeadlineMissed, status });
                 board.safe_state();
                 write_safe(s.command);
-                board.write(s.command);
+                let _ = board.write(s.command);
             }
         }
         s.progress.seen |= status;
@@ -579,18 +597,20 @@ struct FixedBoard<'b, B, const ENCODERS: usize, const INPUTS: usize>(&'b mut B);
 impl<T: Real, B: Board<T, ENCODERS, INPUTS>, const ENCODERS: usize, const INPUTS: usize> SliceBoard<T>
     for FixedBoard<'_, B, ENCODERS, INPUTS>
 {
-    fn read_counters(&mut self, raw: &mut [u32]) {
+    fn read_counters(&mut self, raw: &mut [u32]) -> Status {
         for (slot, value) in raw.iter_mut().zip(self.0.read_counters()) {
             *slot = value;
         }
+        Status::empty()
     }
 
     fn read_states(&mut self, x: &mut [T]) {
         self.0.read_states(x);
     }
 
-    fn write(&mut self, u: &[T]) {
+    fn write(&mut self, u: &[T]) -> Status {
         self.0.write(&padded(u));
+        Status::empty()
     }
 
     fn wait_for_tick(&mut self) -> bool {
@@ -1033,6 +1053,63 @@ mod tests {
         assert_eq!(fixed.fault(), sliced.fault());
         assert_eq!(sliced.fault().map(|f| f.reason), Some(FaultReason::EncoderJump { encoder: 0 }));
         assert_eq!(fixed_board.theta.to_bits(), slice_board.theta.to_bits());
+    }
+
+    /// A board whose counters fail to read from one sample on.
+    struct FailingBoard {
+        inner: SimBoard,
+        fail_from: u32,
+    }
+
+    impl SliceBoard<f64> for FailingBoard {
+        fn read_counters(&mut self, raw: &mut [u32]) -> Status {
+            if self.inner.ticks >= self.fail_from {
+                return Status::HARDWARE;
+            }
+            FixedBoard(&mut self.inner).read_counters(raw)
+        }
+
+        fn write(&mut self, u: &[f64]) -> Status {
+            FixedBoard(&mut self.inner).write(u)
+        }
+
+        fn wait_for_tick(&mut self) -> bool {
+            self.inner.wait_for_tick()
+        }
+
+        fn safe_state(&mut self) {
+            self.inner.safe_state();
+        }
+    }
+
+    #[test]
+    fn a_failed_read_trips_to_the_safe_output() {
+        let fixed = control_loop(pd());
+        let (config, references) = (fixed.config, fixed.references);
+        let placeholder = Axis::new(&config.encoders[0]).unwrap();
+        let (mut axes, mut raw, mut state, mut reference, mut command) =
+            ([placeholder], [0u32], [0.0; 2], [0.0; 3], [0.0; 1]);
+        let mut progress = Progress::default();
+        let storage = LoopStorage {
+            axes: &mut axes,
+            raw: &mut raw,
+            state: &mut state,
+            reference: &mut reference,
+            command: &mut command,
+            progress: &mut progress,
+        };
+        let mut sliced = SliceLoop::new(slice_config(&config, &references, &[2]), storage).unwrap();
+        let mut board = FailingBoard { inner: SimBoard::new(), fail_from: 400 };
+        let mut law = pd();
+        let mut controller = FixedController::<Pd, 2, 1, 3>(&mut law);
+        sliced.start(&mut board, &mut controller);
+        for _ in 0..450 {
+            sliced.step(&mut board, &mut controller);
+        }
+        let fault = sliced.fault().expect("tripped");
+        assert_eq!((fault.sample, fault.reason), (400, FaultReason::Hardware));
+        assert!(fault.status.contains(Status::HARDWARE));
+        assert_eq!((board.inner.u, board.inner.safe_calls), (0.0, 1));
     }
 
     #[test]

@@ -45,18 +45,22 @@ impl Status {
     pub const DEADLINE_MISSED: Status = Status(1 << 4);
     /// A state estimator was re-initialized from the measurement.
     pub const ESTIMATOR_RESET: Status = Status(1 << 5);
+    /// A read from or a write to the hardware failed (a data-acquisition card's driver
+    /// returned an error); the reading was held, or the write not made.
+    pub const HARDWARE: Status = Status(1 << 6);
 
     /// Every named flag with its name, in bit order.
-    pub const FLAGS: [(Status, &'static str); 6] = [
+    pub const FLAGS: [(Status, &'static str); 7] = [
         (Status::SATURATED, "SATURATED"),
         (Status::SINGULAR, "SINGULAR"),
         (Status::NON_FINITE, "NON_FINITE"),
         (Status::ENCODER_JUMP, "ENCODER_JUMP"),
         (Status::DEADLINE_MISSED, "DEADLINE_MISSED"),
         (Status::ESTIMATOR_RESET, "ESTIMATOR_RESET"),
+        (Status::HARDWARE, "HARDWARE"),
     ];
 
-    const ALL_BITS: u16 = (1 << 6) - 1;
+    const ALL_BITS: u16 = (1 << 7) - 1;
 
     /// The empty set: nothing happened.
     #[inline]
@@ -224,6 +228,6 @@ mod tests {
         assert_eq!(s.to_string(), "SATURATED | NON_FINITE");
         assert_eq!(Status::empty().to_string(), "OK");
         assert_eq!(format!("{:?}", Status::ESTIMATOR_RESET), "Status(ESTIMATOR_RESET)");
-        assert_eq!(Status::all().names().count(), 6);
+        assert_eq!(Status::all().names().count(), 7);
     }
 }
