@@ -1,6 +1,8 @@
-//! liectl's targets and its command line: `liectl inspect` (this crate's first command);
-//! the desktop simulator, the Sensoray 626 loop and the Cortex-M firmware come next.
+//! liectl's targets and its command line: `liectl inspect`, the desktop simulator (`sim`),
+//! the real-time loop on a data-acquisition card over comedilib (`rig`, `liectl run`), and
+//! the Cortex-M firmware (in the binary).
 
 pub mod inspect;
 pub mod interpret;
+pub mod rig;
 pub mod sim;

@@ -60,6 +60,24 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run a model's controller on a data-acquisition card over comedilib (a Sensoray 626),
+    /// in real time: the scenario's reference, the rig file's wiring (see docs/rig.md).
+    Run {
+        /// The `.lie` model file the controller is designed on.
+        model: PathBuf,
+        /// The `controller` block of the model to run (or `zero`: 0 V throughout).
+        #[arg(long, value_name = "NAME")]
+        controller: String,
+        /// The rig: the device, the counter and output channels, gains and limits (TOML).
+        #[arg(long, value_name = "RIG.toml")]
+        rig: PathBuf,
+        /// The scenario: timing, initial state, references, sensing, limits (TOML).
+        #[arg(long, value_name = "SCENARIO.toml")]
+        scenario: PathBuf,
+        /// Write every sample as CSV (with the lateness figures in `#` lines first).
+        #[arg(long, value_name = "OUT.csv")]
+        csv: Option<PathBuf>,
+    },
     /// Write the code `model!` generates, as a formatted standalone Rust file that needs
     /// only `liectl-runtime`; with `--target cortex-m4f`, a complete firmware crate for one
     /// controller (see docs/firmware.md).
@@ -110,6 +128,9 @@ fn main() -> ExitCode {
         }
         Command::Sim { model, controller, scenario, csv, plot, json } => {
             sim_command(&model, &controller, &scenario, csv.as_deref(), plot.as_deref(), json)
+        }
+        Command::Run { model, controller, rig, scenario, csv } => {
+            run_command(&model, &controller, &rig, &scenario, csv.as_deref())
         }
         Command::Emit { model, float, output, target: None, controller: None, runtime: None, scenario: None } => {
             emit_command(&model, float.unwrap_or(FloatArg::F64), &output)
@@ -405,23 +426,9 @@ fn sim_command(
         Ok(n) => n,
         Err(e) => return usage_error(format_args!("--controller: {e}")),
     };
-    let scenario_file = match SourceFile::read(scenario_path) {
-        Ok(f) => f,
-        Err(e) => return usage_error(format_args!("cannot read `{}`: {e}", scenario_path.display())),
-    };
-    let base = scenario_path.parent().unwrap_or(Path::new("."));
-    let mut simulation = match sim::Simulation::load(analyzed, &scenario_file, base) {
+    let mut simulation = match load_scenario(analyzed, scenario_path) {
         Ok(s) => s,
-        Err(e) => {
-            e.eprint();
-            let n = e.count();
-            eprintln!(
-                "error: the scenario `{}` has {n} error{}",
-                scenario_path.display(),
-                if n == 1 { "" } else { "s" }
-            );
-            return ExitCode::from(INVALID_MODEL);
-        }
+        Err(code) => return code,
     };
     let mut controllers = match sim::controllers_for(&compiled, &names) {
         Ok(c) => c,
@@ -471,6 +478,75 @@ fn sim_command(
         print_stdout(&sim::report::render_table(&summaries));
     }
     ExitCode::SUCCESS
+}
+
+/// Reads and checks a scenario file against a model; on error, prints the report and
+/// returns the exit code.
+fn load_scenario(analyzed: &liectl_dsl::Analyzed, path: &Path) -> Result<sim::Simulation, ExitCode> {
+    let file =
+        SourceFile::read(path).map_err(|e| usage_error(format_args!("cannot read `{}`: {e}", path.display())))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    sim::Simulation::load(analyzed, &file, base).map_err(|e| file_errors(&e, "the scenario", path))
+}
+
+/// Prints the errors of a file (a scenario, a rig) and gives the exit status for them.
+fn file_errors(e: &sim::SimError, what: &str, path: &Path) -> ExitCode {
+    e.eprint();
+    let n = e.count();
+    eprintln!("error: {what} `{}` has {n} error{}", path.display(), if n == 1 { "" } else { "s" });
+    ExitCode::from(INVALID_MODEL)
+}
+
+/// `liectl run`: the controller on the card, in real time. Exit status 0 if the run went
+/// to the scenario's end without a fault, 1 if it did not (or could not start: no card, no
+/// comedilib, errors in the files), 2 for a bad command line.
+fn run_command(
+    model_path: &Path,
+    controller: &str,
+    rig_path: &Path,
+    scenario_path: &Path,
+    csv: Option<&Path>,
+) -> ExitCode {
+    let (model_file, compiled) = match compiled_model(model_path, &lie::Options::default()) {
+        Ok(a) => a,
+        Err(code) => return code,
+    };
+    let analyzed = &compiled.analyzed;
+    match sim::controller_names(analyzed, controller) {
+        Ok(names) if names.len() == 1 => {}
+        Ok(_) => return usage_error("--controller: `liectl run` drives one controller, not `all`"),
+        Err(e) => return usage_error(format_args!("--controller: {e}")),
+    }
+    let simulation = match load_scenario(analyzed, scenario_path) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let rig_file = match SourceFile::read(rig_path) {
+        Ok(f) => f,
+        Err(e) => return usage_error(format_args!("cannot read `{}`: {e}", rig_path.display())),
+    };
+    let rig = match liectl_targets::rig::config::load(&rig_file, &analyzed.model) {
+        Ok(r) => r,
+        Err(e) => return file_errors(&e, "the rig", rig_path),
+    };
+    diag::eprint(&model_file, analyzed.diagnostics.iter());
+    eprintln!(
+        "liectl run: `{controller}` of `{}` on `{}`, scenario `{}`",
+        analyzed.model.name,
+        rig_path.display(),
+        scenario_path.display()
+    );
+    match liectl_targets::rig::run(&compiled, controller, &rig, &simulation, csv) {
+        Ok(report) => {
+            print_stdout(&liectl_targets::rig::render(&report, simulation.scenario.sample_time));
+            if report.completed() { ExitCode::SUCCESS } else { ExitCode::from(1) }
+        }
+        Err(liectl_targets::rig::RunError::Files(e)) => file_errors(&e, "the rig", rig_path),
+        Err(liectl_targets::rig::RunError::Message(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(1)
+        }
+    }
 }
 
 /// Writes to standard output; a closed pipe (`liectl ... | head`) is not an error.
