@@ -1,0 +1,202 @@
+//! `liectl run` end to end through the real, unchanged libcomedi: without a card (exit 1,
+//! errno 2), and hardware in the loop with the `liectl-s626-fixture` preloaded, which
+//! answers libcomedi's `open`/`ioctl`/`close` as the s626 driver does and integrates the
+//! paper's arm in real time. Needs `libcomedi0` (scripts/test.sh installs it): a missing
+//! library fails these tests, it does not skip them.
+//!
+//! Lateness on a shared virtual machine stalls for milliseconds now and then, so the rig
+//! file the test writes lets a stall skip up to 1000 periods (the shipped one trips after
+//! 5), and lateness is checked only loosely.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::Mutex;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn work_dir(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("rig-tests").join(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The shipped rig file with the device and the stall bound replaced.
+fn rig_file(dir: &Path, device: &str, max_missed_periods: u32) -> PathBuf {
+    let shipped = std::fs::read_to_string(root().join("examples/rigs/s626-flexible-joint.toml")).unwrap();
+    assert!(shipped.contains("device = \"/dev/comedi0\"") && shipped.contains("max_missed_periods = 5"));
+    let text = shipped
+        .replace("device = \"/dev/comedi0\"", &format!("device = \"{device}\""))
+        .replace("max_missed_periods = 5", &format!("max_missed_periods = {max_missed_periods}"));
+    let path = dir.join("rig.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn run_command(rig: &Path, csv: &Path) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_liectl"));
+    command.current_dir(root()).args([
+        "run",
+        "examples/flexible_joint.lie",
+        "--controller",
+        "fl",
+        "--scenario",
+        "examples/scenarios/rig-move.toml",
+    ]);
+    command.arg("--rig").arg(rig).arg("--csv").arg(csv);
+    command
+}
+
+fn text(out: &Output) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// Fails loudly if libcomedi is not installed: the tests run through it.
+fn require_libcomedi(out: &Output) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !stderr.contains("cannot load comedilib"),
+        "libcomedi.so.0 is missing: `apt-get install -y libcomedi0` (scripts/test.sh installs it)\n{}",
+        text(out)
+    );
+}
+
+static BUILD: Mutex<()> = Mutex::new(());
+
+/// Builds the fixture (in its own target folder: the outer `cargo test` holds the
+/// workspace's) and returns the shared object.
+fn fixture() -> PathBuf {
+    let _guard = BUILD.lock().unwrap_or_else(|e| e.into_inner());
+    let target = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("s626-fixture-target");
+    let out = Command::new(env!("CARGO"))
+        .current_dir(root())
+        .args(["build", "-p", "liectl-s626-fixture"])
+        .env("CARGO_TARGET_DIR", &target)
+        .env_remove("RUSTFLAGS")
+        .output()
+        .expect("run cargo");
+    assert!(out.status.success(), "the fixture does not build:\n{}", text(&out));
+    target.join("debug/libliectl_s626_fixture.so")
+}
+
+fn preloaded(command: &mut Command, fixture: &Path, log: &Path) {
+    command.env("LD_PRELOAD", fixture).env("LIECTL_S626_DEVICE", "/dev/comedi0").env("LIECTL_S626_LOG", log);
+}
+
+/// `key = value` lines of the fixture's log.
+fn log_value(log: &str, key: &str) -> String {
+    log.lines()
+        .find_map(|l| l.strip_prefix(&format!("{key} = ")))
+        .unwrap_or_else(|| panic!("no `{key}` in the fixture's log:\n{log}"))
+        .to_string()
+}
+
+/// The CSV's columns by name, after its `#` lines.
+fn csv_columns(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<String> = lines.next().expect("a header").split(',').map(str::to_string).collect();
+    let rows = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
+    (header, rows)
+}
+
+#[test]
+fn without_a_card_it_exits_1_with_errno_2_and_says_what_to_check() {
+    let dir = work_dir("no-card");
+    let missing = dir.join("comedi-missing");
+    let rig = rig_file(&dir, missing.to_str().unwrap(), 5);
+    let out = run_command(&rig, &dir.join("run.csv")).output().unwrap();
+    require_libcomedi(&out);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("cannot open the comedi device"), "{stderr}");
+    assert!(stderr.contains("No such file or directory (errno 2)"), "{stderr}");
+    assert!(stderr.contains("modprobe s626") && stderr.contains("read and write it"), "{stderr}");
+    assert!(stderr.contains(&format!("the `device` in `{}`", rig.display())), "{stderr}");
+}
+
+#[test]
+fn the_paper_arm_tracks_through_libcomedi_and_ends_at_0_volts() {
+    let fixture = fixture();
+    let dir = work_dir("hil");
+    let (csv, log) = (dir.join("run.csv"), dir.join("s626.log"));
+    let _ = std::fs::remove_file(&log);
+    let rig = rig_file(&dir, "/dev/comedi0", 1000);
+    let mut command = run_command(&rig, &csv);
+    preloaded(&mut command, &fixture, &log);
+    let started = std::time::Instant::now();
+    let out = command.output().unwrap();
+    let elapsed = started.elapsed().as_secs_f64();
+    require_libcomedi(&out);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("card: `s626` (driver `s626`)"), "{stderr}");
+    assert!(stderr.contains("counters on subdevice 5 (24-bit), analog outputs on subdevice 1"), "{stderr}");
+    assert!(stdout.contains("samples        3001 of 3001"), "{stdout}");
+    assert!(stdout.contains("fault          none"), "{stdout}");
+    // The run takes its 3 s of real time.
+    assert!((3.0..20.0).contains(&elapsed), "{elapsed} s");
+
+    // Lateness: printed, and in the CSV; checked loosely (a shared VM stalls).
+    let lateness = stdout.lines().find(|l| l.starts_with("lateness")).expect("a lateness line");
+    assert!(lateness.contains("median") && lateness.contains("p99.9") && lateness.contains("missed periods"));
+    let first = std::fs::read_to_string(&csv).unwrap().lines().next().unwrap().to_string();
+    let median: f64 = first.split(' ').find_map(|w| w.strip_prefix("lateness_median_s=")).unwrap().parse().unwrap();
+    assert!(first.contains("lateness_p999_s=") && first.contains("missed_periods="), "{first}");
+    assert!((0.0..1e-3).contains(&median), "median lateness {median} s");
+    println!("{lateness}");
+
+    // Tracking, from the measured angles in the CSV.
+    let (header, rows) = csv_columns(&csv);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no `{name}` in {header:?}"));
+    let (y, y_ref, code) = (col("y"), col("y_ref"), col("V_code"));
+    assert_eq!(rows.len(), 3001);
+    let max_error = rows
+        .iter()
+        .map(|r| (r[y].parse::<f64>().unwrap() - r[y_ref].parse::<f64>().unwrap()).abs())
+        .fold(0.0, f64::max);
+    assert!(max_error < 0.05, "max |y - y*| = {max_error}");
+    let moved = rows.iter().map(|r| r[code].parse::<u32>().unwrap()).any(|c| c != 8191);
+    assert!(moved, "the DAC was never driven");
+
+    // The card: the last write 0 V (the s626 driver's code 8191), and the true arm at the
+    // reference's end, pi/2.
+    let log = std::fs::read_to_string(&log).expect("the fixture's log (written at close)");
+    assert_eq!(log_value(&log, "dac_codes"), "8191 0 0 0", "{log}");
+    assert_eq!(log_value(&log, "counter_configs"), "2", "{log}");
+    let y_true: f64 = log_value(&log, "y").parse().unwrap();
+    assert!((y_true - std::f64::consts::FRAC_PI_2).abs() < 0.02, "the arm ends at y = {y_true}");
+    assert!(stdout.contains("final codes    8191 (zero 8191)"), "{stdout}");
+}
+
+#[test]
+fn ctrl_c_stops_the_run_at_0_volts() {
+    let fixture = fixture();
+    let dir = work_dir("sigint");
+    let (csv, log) = (dir.join("run.csv"), dir.join("s626.log"));
+    let _ = std::fs::remove_file(&log);
+    let rig = rig_file(&dir, "/dev/comedi0", 1000);
+    let mut command = run_command(&rig, &csv);
+    preloaded(&mut command, &fixture, &log);
+    let child = command.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    // Into the move (it starts at 0.5 s), while the DAC is driven.
+    std::thread::sleep(std::time::Duration::from_millis(900));
+    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    require_libcomedi(&out);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("stopped        by signal 2"), "{stdout}");
+    let log = std::fs::read_to_string(&log).expect("the fixture's log");
+    assert_eq!(log_value(&log, "dac_codes"), "8191 0 0 0", "{log}");
+    let (_, rows) = csv_columns(&csv);
+    assert!((300..3001).contains(&rows.len()), "{} rows", rows.len());
+}
