@@ -3,6 +3,8 @@
 #   - the `thumbv7em-none-eabihf` Rust target (for the no_std build of generated code);
 #   - qemu-system-arm and binutils-arm-none-eabi (the firmware tests run the emitted
 #     Cortex-M4F firmware on QEMU's mps2-an386; arm-none-eabi-size measures it);
+#   - libcomedi0 (comedilib: `liectl run`'s tests run through the real library, with the
+#     s626 fixture preloaded; liectl loads it at run time, so nothing links against it);
 #   - `cargo test --workspace`;
 #   - the no_std crate `tests/no-std` built for Cortex-M4F.
 # A missing tool that cannot be installed is an error, never a skipped test.
@@ -18,6 +20,7 @@ fi
 missing=()
 command -v qemu-system-arm >/dev/null || missing+=(qemu-system-arm)
 command -v arm-none-eabi-size >/dev/null || missing+=(binutils-arm-none-eabi)
+ldconfig -p | grep 'libcomedi\.so\.0 ' >/dev/null || missing+=(libcomedi0)
 if [ ${#missing[@]} -gt 0 ]; then
     echo "installing ${missing[*]}"
     if [ "$(id -u)" -eq 0 ]; then sudo=(); else sudo=(sudo); fi
