@@ -363,7 +363,7 @@ impl<'a, T: Real, const MOVES: usize> SliceLoop<'a, T, MOVES> {
         let states = storage.state.len();
         for (j, (channel, axis)) in config.encoders.iter().zip(storage.axes.iter_mut()).enumerate() {
             *axis = Axis::new(channel).ok_or(LoopError::Encoder { encoder: j })?;
-            if channel.state >= states || !channel.velocity.is_none_or(|v| v < states) {
+            if channel.state >= states || channel.velocity.is_some_and(|v| v >= states) {
                 return Err(LoopError::State { encoder: j });
             }
         }
@@ -1024,18 +1024,9 @@ mod tests {
         let mut law = pd();
         let config = fixed.config;
         let references = fixed.references;
-        let placeholder = Axis::new(&config.encoders[0]).unwrap();
-        let (mut axes, mut raw, mut state, mut reference, mut command) =
-            ([placeholder], [0u32], [0.0; 2], [0.0; 3], [0.0; 1]);
-        let mut progress = Progress::default();
-        let storage = LoopStorage {
-            axes: &mut axes,
-            raw: &mut raw,
-            state: &mut state,
-            reference: &mut reference,
-            command: &mut command,
-            progress: &mut progress,
-        };
+        let (mut axes, mut progress) = ([Axis::new(&config.encoders[0]).unwrap()], Progress::default());
+        let mut buffers = Buffers::<f64, 1, 2, 1, 3>::new();
+        let storage = storage(&mut axes, &mut progress, &mut buffers);
         let slice_config = slice_config(&config, &references, &[2]);
         let mut sliced = SliceLoop::new(slice_config, storage).unwrap();
         fixed.start(&mut fixed_board);
@@ -1086,18 +1077,9 @@ mod tests {
     fn a_failed_read_trips_to_the_safe_output() {
         let fixed = control_loop(pd());
         let (config, references) = (fixed.config, fixed.references);
-        let placeholder = Axis::new(&config.encoders[0]).unwrap();
-        let (mut axes, mut raw, mut state, mut reference, mut command) =
-            ([placeholder], [0u32], [0.0; 2], [0.0; 3], [0.0; 1]);
-        let mut progress = Progress::default();
-        let storage = LoopStorage {
-            axes: &mut axes,
-            raw: &mut raw,
-            state: &mut state,
-            reference: &mut reference,
-            command: &mut command,
-            progress: &mut progress,
-        };
+        let (mut axes, mut progress) = ([Axis::new(&config.encoders[0]).unwrap()], Progress::default());
+        let mut buffers = Buffers::<f64, 1, 2, 1, 3>::new();
+        let storage = storage(&mut axes, &mut progress, &mut buffers);
         let mut sliced = SliceLoop::new(slice_config(&config, &references, &[2]), storage).unwrap();
         let mut board = FailingBoard { inner: SimBoard::new(), fail_from: 400 };
         let mut law = pd();
@@ -1117,10 +1099,9 @@ mod tests {
         let fixed = control_loop(pd());
         let config = fixed.config;
         let references = fixed.references;
-        let placeholder = Axis::new(&config.encoders[0]).unwrap();
-        let (mut axes, mut raw, mut state, mut reference, mut command) =
-            ([placeholder], [0u32; 2], [0.0; 2], [0.0; 3], [0.0; 1]);
-        let mut progress = Progress::default();
+        let (mut axes, mut progress) = ([Axis::new(&config.encoders[0]).unwrap()], Progress::default());
+        // Two raw counters for one encoder.
+        let (mut raw, mut state, mut reference, mut command) = ([0u32; 2], [0.0; 2], [0.0; 3], [0.0; 1]);
         let storage = LoopStorage {
             axes: &mut axes,
             raw: &mut raw,

@@ -85,8 +85,17 @@ fn fixture() -> PathBuf {
     target.join("debug/libliectl_s626_fixture.so")
 }
 
-fn preloaded(command: &mut Command, fixture: &Path, log: &Path) {
-    command.env("LD_PRELOAD", fixture).env("LIECTL_S626_DEVICE", "/dev/comedi0").env("LIECTL_S626_LOG", log);
+/// `liectl run` on the fixture, in the folder `name`: the command, its CSV and the
+/// fixture's log.
+fn preloaded_run(name: &str) -> (Command, PathBuf, PathBuf) {
+    let fixture = fixture();
+    let dir = work_dir(name);
+    let (csv, log) = (dir.join("run.csv"), dir.join("s626.log"));
+    let _ = std::fs::remove_file(&log);
+    let rig = rig_file(&dir, "/dev/comedi0", 1000);
+    let mut command = run_command(&rig, &csv);
+    command.env("LD_PRELOAD", fixture).env("LIECTL_S626_DEVICE", "/dev/comedi0").env("LIECTL_S626_LOG", &log);
+    (command, csv, log)
 }
 
 /// `key = value` lines of the fixture's log.
@@ -123,13 +132,7 @@ fn without_a_card_it_exits_1_with_errno_2_and_says_what_to_check() {
 
 #[test]
 fn the_paper_arm_tracks_through_libcomedi_and_ends_at_0_volts() {
-    let fixture = fixture();
-    let dir = work_dir("hil");
-    let (csv, log) = (dir.join("run.csv"), dir.join("s626.log"));
-    let _ = std::fs::remove_file(&log);
-    let rig = rig_file(&dir, "/dev/comedi0", 1000);
-    let mut command = run_command(&rig, &csv);
-    preloaded(&mut command, &fixture, &log);
+    let (mut command, csv, log) = preloaded_run("hil");
     let started = std::time::Instant::now();
     let out = command.output().unwrap();
     let elapsed = started.elapsed().as_secs_f64();
@@ -178,13 +181,7 @@ fn the_paper_arm_tracks_through_libcomedi_and_ends_at_0_volts() {
 
 #[test]
 fn ctrl_c_stops_the_run_at_0_volts() {
-    let fixture = fixture();
-    let dir = work_dir("sigint");
-    let (csv, log) = (dir.join("run.csv"), dir.join("s626.log"));
-    let _ = std::fs::remove_file(&log);
-    let rig = rig_file(&dir, "/dev/comedi0", 1000);
-    let mut command = run_command(&rig, &csv);
-    preloaded(&mut command, &fixture, &log);
+    let (mut command, csv, log) = preloaded_run("sigint");
     let child = command.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
     // Into the move (it starts at 0.5 s), while the DAC is driven.
     std::thread::sleep(std::time::Duration::from_millis(900));

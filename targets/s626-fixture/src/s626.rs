@@ -306,7 +306,7 @@ impl Card {
         }
     }
 
-    /// Sets the DAC voltage from a code the way [`Card::subdevice_insn`] does (for tests).
+    /// The motor voltage the last DAC write set, V.
     pub fn motor_volts(&self) -> f64 {
         self.volts
     }

@@ -153,17 +153,25 @@ impl Clock {
     }
 }
 
+/// Where the loop's signals are on the card.
+#[derive(Clone, Debug)]
+pub struct Wiring {
+    pub counter_subdevice: u32,
+    /// One per encoder, in the loop's order.
+    pub counters: Vec<Counter>,
+    /// `2^bits - 1` of the counters.
+    pub counter_mask: u32,
+    pub output_subdevice: u32,
+    /// One per input, in the model's order.
+    pub outputs: Vec<Output>,
+}
+
 /// The card: its counters, its outputs and the clock.
 #[derive(Debug)]
 pub struct Card<'c> {
     comedi: &'c Comedi,
     device: Device<'c>,
-    counter_subdevice: u32,
-    counters: Vec<Counter>,
-    /// `2^bits - 1` of the counters.
-    counter_mask: u32,
-    output_subdevice: u32,
-    outputs: Vec<Output>,
+    wiring: Wiring,
     /// The last code written to each output (the zero code before any write).
     codes: Vec<u32>,
     pub clock: Clock,
@@ -172,24 +180,13 @@ pub struct Card<'c> {
 impl<'c> Card<'c> {
     /// The card with each counter configured (preloaded with 0, as
     /// `s626_enc_insn_config` does with `data[0]`) and every output at its zero code.
-    #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        comedi: &'c Comedi,
-        device: Device<'c>,
-        counter_subdevice: u32,
-        counters: Vec<Counter>,
-        counter_mask: u32,
-        output_subdevice: u32,
-        outputs: Vec<Output>,
-        clock: Clock,
-    ) -> Result<Card<'c>, ffi::Error> {
-        for c in &counters {
+    pub fn new(comedi: &'c Comedi, device: Device<'c>, wiring: Wiring, clock: Clock) -> Result<Card<'c>, ffi::Error> {
+        for c in &wiring.counters {
             // AREF_OTHER as in the driver's own example of counter configuration.
-            device.configure(counter_subdevice, c.channel, AREF_OTHER, 0)?;
+            device.configure(wiring.counter_subdevice, c.channel, AREF_OTHER, 0)?;
         }
-        let codes = outputs.iter().map(|o| o.zero_code).collect();
-        let mut card =
-            Card { comedi, device, counter_subdevice, counters, counter_mask, output_subdevice, outputs, codes, clock };
+        let codes = wiring.outputs.iter().map(|o| o.zero_code).collect();
+        let mut card = Card { comedi, device, wiring, codes, clock };
         card.zero_outputs()?;
         Ok(card)
     }
@@ -201,7 +198,7 @@ impl<'c> Card<'c> {
 
     /// The outputs as configured.
     pub fn outputs(&self) -> &[Output] {
-        &self.outputs
+        &self.wiring.outputs
     }
 
     /// Writes each output's zero code; [`Status::HARDWARE`] if a write failed.
@@ -212,8 +209,9 @@ impl<'c> Card<'c> {
     /// Writes each output's zero code (all of them, even after a failure); the first error.
     fn zero_outputs(&mut self) -> Result<(), ffi::Error> {
         let mut result = Ok(());
-        for (o, code) in self.outputs.iter().zip(self.codes.iter_mut()) {
-            match self.device.write(self.output_subdevice, o.channel, 0, AREF_GROUND, o.zero_code) {
+        let w = &self.wiring;
+        for (o, code) in w.outputs.iter().zip(self.codes.iter_mut()) {
+            match self.device.write(w.output_subdevice, o.channel, 0, AREF_GROUND, o.zero_code) {
                 Ok(()) => *code = o.zero_code,
                 Err(e) => result = result.and(Err(e)),
             }
@@ -225,11 +223,12 @@ impl<'c> Card<'c> {
 impl SliceBoard<f64> for Card<'_> {
     fn read_counters(&mut self, raw: &mut [u32]) -> Status {
         let mut status = Status::empty();
-        for (c, slot) in self.counters.iter().zip(raw.iter_mut()) {
-            match self.device.read(self.counter_subdevice, c.channel, 0, AREF_OTHER) {
+        let w = &self.wiring;
+        for (c, slot) in w.counters.iter().zip(raw.iter_mut()) {
+            match self.device.read(w.counter_subdevice, c.channel, 0, AREF_OTHER) {
                 Ok(value) => {
-                    let value = value & self.counter_mask;
-                    *slot = if c.sign < 0 { value.wrapping_neg() & self.counter_mask } else { value };
+                    let value = value & w.counter_mask;
+                    *slot = if c.sign < 0 { value.wrapping_neg() & w.counter_mask } else { value };
                 }
                 // The last reading is held; the loop trips on the flag.
                 Err(_) => status |= Status::HARDWARE,
@@ -240,10 +239,11 @@ impl SliceBoard<f64> for Card<'_> {
 
     fn write(&mut self, u: &[f64]) -> Status {
         let mut status = Status::empty();
-        for ((o, &value), code) in self.outputs.iter().zip(u).zip(self.codes.iter_mut()) {
+        let w = &self.wiring;
+        for ((o, &value), code) in w.outputs.iter().zip(u).zip(self.codes.iter_mut()) {
             let next =
                 if value == 0.0 { o.zero_code } else { self.comedi.from_phys(value / o.gain, &o.range, o.maxdata) };
-            match self.device.write(self.output_subdevice, o.channel, 0, AREF_GROUND, next) {
+            match self.device.write(w.output_subdevice, o.channel, 0, AREF_GROUND, next) {
                 Ok(()) => *code = next,
                 Err(_) => status |= Status::HARDWARE,
             }

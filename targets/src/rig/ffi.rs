@@ -313,11 +313,13 @@ impl Drop for Device<'_> {
 }
 
 /// Nanoseconds on `CLOCK_MONOTONIC`.
+// `time_t` and `c_long` are i64 here, i32 on 32-bit targets.
+#[allow(clippy::useless_conversion)]
 pub fn monotonic_ns() -> i64 {
     let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `t` is a valid timespec to write; CLOCK_MONOTONIC always exists on Linux.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut t) };
-    t.tv_sec as i64 * 1_000_000_000 + t.tv_nsec as i64
+    i64::from(t.tv_sec) * 1_000_000_000 + i64::from(t.tv_nsec)
 }
 
 /// Sleeps until `deadline_ns` on `CLOCK_MONOTONIC` (`clock_nanosleep` with

@@ -23,7 +23,7 @@ pub mod config;
 pub mod ffi;
 
 use crate::sim::{self, SimController};
-use card::{Card, Clock, Counter, Lateness, Output};
+use card::{Card, Clock, Counter, Lateness, Output, Wiring};
 use config::Rig;
 use liectl_dsl::Compiled;
 use liectl_runtime::sensor::Encoder;
@@ -263,10 +263,9 @@ pub fn run(
     let rows = scenario.samples + 1;
     let dt = scenario.sample_time;
     let clock = Clock::new(dt, rows, rig.timing.max_missed_periods);
-    let counter_mask = counter_max;
-    let mut card =
-        Card::new(&comedi, device, counter_subdevice, counters, counter_mask, output_subdevice, outputs, clock)
-            .map_err(|e| RunError::Message(format!("cannot set up the card `{board}`: {e}")))?;
+    let wiring = Wiring { counter_subdevice, counters, counter_mask: counter_max, output_subdevice, outputs };
+    let mut card = Card::new(&comedi, device, wiring, clock)
+        .map_err(|e| RunError::Message(format!("cannot set up the card `{board}`: {e}")))?;
     eprintln!(
         "card: `{board}` (driver `{driver}`) on `{}`: counters on subdevice {counter_subdevice} ({counter_bits}-bit), analog outputs on subdevice {output_subdevice}",
         rig.device.display()
@@ -276,7 +275,7 @@ pub fn run(
     // The card reports DEADLINE_MISSED only for a stall longer than the rig allows.
     let trip = LoopConfig::<f64, 0, 0>::DEFAULT_TRIP;
     let relative_degrees = compiled.analyzed.analysis.relative_degree.clone();
-    let references: Vec<_> = scenario.references.iter().map(|r| r.profile.clone()).collect();
+    let references: Vec<_> = scenario.references.iter().map(|r| r.profile).collect();
     let placeholder = Axis::new(&channels[0]).ok_or_else(|| RunError::Message("an invalid encoder".into()))?;
     let mut axes = vec![placeholder; channels.len()];
     let mut raw = vec![0u32; channels.len()];
