@@ -197,3 +197,25 @@ fn ctrl_c_stops_the_run_at_0_volts() {
     let (_, rows) = csv_columns(&csv);
     assert!((300..3001).contains(&rows.len()), "{} rows", rows.len());
 }
+
+#[test]
+fn a_zero_code_that_is_not_0_volts_is_refused_at_its_key() {
+    let (mut command, _, log) = preloaded_run("zero-code");
+    let rig = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("rig-tests/zero-code/rig.toml");
+    // `[outputs.V]` is the file's last table: the key lands in it.
+    let mut rig_text = std::fs::read_to_string(&rig).unwrap();
+    rig_text.push_str("zero_code = 100\n");
+    std::fs::write(&rig, rig_text).unwrap();
+    let out = command.output().unwrap();
+    require_libcomedi(&out);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("error: the zero code of `V`, 100, is not 0 V on the card (range [-10, 10] V, maxdata 16383)"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("rig.toml:") && stderr.contains("zero_code = 100"), "{stderr}");
+    // Nothing was written: the DAC kept the driver's power-up state.
+    let log = std::fs::read_to_string(&log).expect("the fixture's log");
+    assert_eq!(log_value(&log, "dac_writes"), "0", "{log}");
+}

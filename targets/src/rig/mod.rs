@@ -234,12 +234,19 @@ pub fn run(
         // `s626_ao_insn_write`: `dacdata -= (0x1fff)`, so code 8191 is 0 V on the s626.
         let driver_zero = if driver == "s626" { 0x1fff } else { comedi.from_phys(0.0, &range, maxdata) };
         let zero_code = wired.zero_code.unwrap_or(driver_zero);
-        if zero_code > maxdata {
+        // The zero must be 0 V to within a code: comedi_to_phys of the library's linear map.
+        let lsb = (range.max - range.min) / f64::from(maxdata.max(1));
+        let volts =
+            if zero_code == 0 || zero_code >= maxdata { f64::NAN } else { comedi.to_phys(zero_code, &range, maxdata) };
+        if !(volts.abs() <= lsb) {
             let key = wired.zero_code_key.unwrap_or(wired.key);
             return Err(RunError::Files(rig.error(
                 key,
-                format!("`outputs.{}.zero_code` is above maxdata {maxdata}", wired.name),
-                "no such code",
+                format!(
+                    "the zero code of `{}`, {zero_code}, is not 0 V on the card (range [{}, {}] V, maxdata {maxdata})",
+                    wired.name, range.min, range.max
+                ),
+                "not within a code of 0 V",
             )));
         }
         // What the DAC can reach, in the input's unit, and the tighter of the limits.
