@@ -122,7 +122,7 @@ struct F32<C> {
     law: C,
 }
 
-impl<C: Controller<f32, 4, 1, 5>> SimController for F32<C> {
+impl<C: Controller<f32, 4, 1, 5> + Send> SimController for F32<C> {
     fn name(&self) -> &str {
         self.name
     }
