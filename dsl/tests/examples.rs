@@ -158,5 +158,6 @@ fn paper_lf4_sizes() {
     // 40 before terms sharing a coefficient were grouped in lowering: that grouping saves
     // two operations in every controller step but costs two here, where the parameters
     // are not fixed (it changes which products are shared).
-    assert!(ops <= 42, "L_f^4 h now takes {ops} operations (was 42)");
+    // 42 before perfect squares were completed in factoring ((omega1 + omega2)^2).
+    assert!(ops <= 35, "L_f^4 h now takes {ops} operations (was 35)");
 }

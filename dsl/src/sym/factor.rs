@@ -3,6 +3,12 @@
 //! factors in many terms; pulling them out is what brings the generated step's operation
 //! count below the usual tools'. The result is an ordinary canonical expression (a product
 //! may hold a sum), equal to the input for every value of its symbols.
+//!
+//! Before that, each sum's perfect squares are completed: the terms `c_jk x_j x_k` of a
+//! quadratic form of rank one, `c (v . x)^2` with `v_1 = 1`, become that square. The chain
+//! rule produces them wherever a velocity is squared (`(omega1 + omega2)^2` expands to three
+//! terms, five operations, against two for the square of the sum the first derivative
+//! already computed). Only exact coefficients are compared, so a square is never guessed.
 
 use super::expr::{ExprId, Exprs, Node};
 use super::number::Number;
@@ -62,8 +68,97 @@ impl Exprs {
             .collect()
     }
 
+    /// A term as `c x y` (or `c x^2`) with `c` an exact number and `x`, `y` non-numeric
+    /// factors of exponent 1: `(c, x, y)` with `x <= y`.
+    fn quadratic_term(&mut self, t: ExprId) -> Option<(Number, ExprId, ExprId)> {
+        let (c, rest) = self.split_coefficient(t);
+        if !c.is_exact() || c.is_zero() {
+            return None;
+        }
+        let factors = self.term_factors(rest);
+        match factors[..] {
+            [(x, e)] if e.as_integer() == Some(2) => Some((c, x, x)),
+            [(x, a), (y, b)] if a.is_one() && b.is_one() && a.is_exact() && b.is_exact() && x != y => {
+                Some((c, x.min(y), x.max(y)))
+            }
+            _ => None,
+        }
+    }
+
+    /// `terms` with the perfect squares among them completed (see the module doc): for an
+    /// atom `x` with a `c x^2` term, every atom `y` with `2 c v x y` and `c v^2 y^2` terms
+    /// (and the cross terms with the atoms already taken) joins `c (x + v y + ...)^2`.
+    fn complete_squares(&mut self, mut terms: Vec<ExprId>) -> Vec<ExprId> {
+        'again: loop {
+            let mut quadratic: HashMap<(ExprId, ExprId), (usize, Number)> = HashMap::new();
+            let mut atoms: Vec<ExprId> = Vec::new();
+            for (i, &t) in terms.iter().enumerate() {
+                if let Some((c, x, y)) = self.quadratic_term(t) {
+                    quadratic.entry((x, y)).or_insert((i, c));
+                    for a in [x, y] {
+                        if !atoms.contains(&a) {
+                            atoms.push(a);
+                        }
+                    }
+                }
+            }
+            let coefficient = |a: ExprId, b: ExprId| quadratic.get(&(a.min(b), a.max(b))).map(|&(_, c)| c);
+            let same = |a: Number, b: Number| a.cmp_value(b).is_eq();
+            for &x in &atoms {
+                let Some(cxx) = coefficient(x, x) else { continue };
+                let mut group: Vec<(ExprId, Number)> = vec![(x, Number::ONE)];
+                for &y in &atoms {
+                    let (Some(cxy), Some(cyy)) = (coefficient(x, y), coefficient(y, y)) else { continue };
+                    if y == x {
+                        continue;
+                    }
+                    let v = cxy.div(cxx.mul(Number::int(2)));
+                    let fits = v.is_exact()
+                        && same(cyy, cxx.mul(v).mul(v))
+                        && group[1..].iter().all(|&(z, vz)| {
+                            coefficient(y, z).is_some_and(|cyz| same(cyz, cxx.mul(v).mul(vz).mul(Number::int(2))))
+                        });
+                    if fits {
+                        group.push((y, v));
+                    }
+                }
+                if group.len() < 2 {
+                    continue;
+                }
+                let mut used: Vec<usize> = Vec::new();
+                for (j, &(a, _)) in group.iter().enumerate() {
+                    for &(b, _) in &group[j..] {
+                        used.push(quadratic[&(a.min(b), a.max(b))].0);
+                    }
+                }
+                let linear: Vec<ExprId> = group
+                    .iter()
+                    .map(|&(a, v)| {
+                        let v = self.num(v);
+                        self.mul2(v, a)
+                    })
+                    .collect();
+                let linear = self.add(&linear);
+                let two = self.num(Number::int(2));
+                let square = self.pow(linear, two);
+                let c = self.num(cxx);
+                let completed = self.mul2(c, square);
+                let mut kept: Vec<ExprId> =
+                    terms.iter().enumerate().filter(|(i, _)| !used.contains(i)).map(|(_, &t)| t).collect();
+                kept.push(completed);
+                terms = kept;
+                continue 'again;
+            }
+            return terms;
+        }
+    }
+
     fn factor_sum(&mut self, terms: Vec<ExprId>, depth: usize) -> ExprId {
         if terms.len() < 2 || depth > 64 {
+            return self.add(&terms);
+        }
+        let terms = self.complete_squares(terms);
+        if terms.len() < 2 {
             return self.add(&terms);
         }
         // For each base and sign of exponent: in how many terms, and the smallest power.
@@ -143,5 +238,15 @@ mod tests {
         check("x^2*y + x^3", "x^2*(x + y)");
         check("a/x + b/x", "(a + b)/x");
         check("x + y", "x + y");
+    }
+
+    #[test]
+    fn completes_perfect_squares() {
+        check("x^2 + 2*x*y + y^2", "(x + y)^2");
+        check("3*x^2 - 6*x*y + 3*y^2 + z", "z + 3*(x - y)^2");
+        check("x^2 + 4*x*y + 4*y^2 + 2*x*z + 4*y*z + z^2", "(x + 2*y + z)^2");
+        check("a*sin(z)*x^2 + 2*a*sin(z)*x*y + a*sin(z)*y^2", "a*sin(z)*(x + y)^2");
+        // Not a square: the cross term does not fit.
+        check("x^2 + 3*x*y + y^2", "y^2 + x*(x + 3*y)");
     }
 }
