@@ -308,8 +308,8 @@ fn paper_fl_on_qemu_matches_the_desktop_simulator() {
     paper_with_ideal_sensing("fl");
     paper_through_the_encoders("fl");
     // The paper run's 18,001 steps, each counted (deterministic: an instruction count, not
-    // a time). Measured with the runtime's f32 sin/cos: min 195, mean 202, max 204, and
-    // 1224 B of code; with libm's sinf/cosf it was 1982 on average and 4.6 KB. The issue's
+    // a time). Measured with the runtime's f32 sin/cos: min 193, mean 200, max 203, and
+    // 1132 B of code; with libm's sinf/cosf it was 1982 on average and 4.6 KB. The issue's
     // budget is 300 instructions and 2 KiB.
     let (spans, min, mean, max) = instructions_per_step("fl");
     eprintln!("fl: instructions per step on the M4F: min {min}, mean {mean:.1}, max {max} ({spans} steps)");
