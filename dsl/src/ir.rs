@@ -5,7 +5,8 @@
 //! (errors, L_f^r h, the decoupling term, the sliding variable, ...), whose outputs the
 //! runtime's `control::finish_*` functions turn into the input. Programs read symbols:
 //! the model's (parameters, states, inputs) and the controller's own, made here:
-//! `$ref0..` for the reference entries and `$integral` for the integral state.
+//! `$ref0..` for the reference entries and `$integral`, `$integral1`, ... for each
+//! output's integral state.
 
 use crate::lie::Analysis;
 use crate::model::Model;
@@ -28,8 +29,8 @@ pub struct ModelIr {
     pub controllers: Vec<ControllerIr>,
     /// Symbols of the reference entries (`$ref0`, ...), in order.
     pub reference_symbols: Vec<SymbolId>,
-    /// The integral state's symbol.
-    pub integral_symbol: SymbolId,
+    /// The integral state's symbol of each output (`$integral` for the first).
+    pub integral_symbols: Vec<SymbolId>,
 }
 
 #[derive(Clone, Debug)]
@@ -44,13 +45,17 @@ pub struct ControllerIr {
     pub labels: Vec<(Operand, String)>,
 }
 
-/// How the runtime finishes a step, with the program's outputs in this order.
+/// How the runtime finishes a step, with the program's outputs in this order. With m
+/// outputs, each "per output" item is m outputs (output 0's first), and the decoupling
+/// matrix A is m x m outputs, row by row (one entry, L_g L_f^(r-1) h, for m = 1).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Finish {
-    /// Outputs: [numerator = v - L_f^r h, decoupling, e_0]. `c0` with an integral.
-    Fl { integral: Option<Number> },
-    /// Outputs: [σ, numerator (equivalent control's, else 0), decoupling, e_0].
-    Sta { a: Number, w: Number, integral: Option<Number> },
+    /// Outputs: [numerator v_i - L_f^r_i h_i per output, A, e_0 per output]. `c0` per
+    /// output with an integral.
+    Fl { integral: Option<Vec<Number>> },
+    /// Outputs: [σ per output, numerator per output (the equivalent control's, else 0), A,
+    /// e_0 per output]. `a`, `w` (and `α_0` with the integral) per output.
+    Sta { a: Vec<Number>, w: Vec<Number>, integral: Option<Vec<Number>> },
     /// Outputs: [base = -k_p e - k_d e', e].
     Pid { ki: Number },
 }
@@ -87,9 +92,13 @@ pub fn lower(model: &mut Model, analysis: &Analysis, controllers: &[Controller])
     let lie = Program::build(ex, &lie_roots);
     let ref_len: usize = analysis.relative_degree.iter().map(|r| r + 1).sum();
     let reference_symbols: Vec<SymbolId> = (0..ref_len).map(|k| ex.symbol(&format!("$ref{k}"))).collect();
-    let integral_symbol = ex.symbol("$integral");
-    let controllers =
-        controllers.iter().map(|c| lower_controller(model, analysis, c, &reference_symbols, integral_symbol)).collect();
+    let integral_symbols: Vec<SymbolId> = (0..model.outputs.len())
+        .map(|i| ex.symbol(&if i == 0 { "$integral".to_string() } else { format!("$integral{i}") }))
+        .collect();
+    let controllers = controllers
+        .iter()
+        .map(|c| lower_controller(model, analysis, c, &reference_symbols, &integral_symbols))
+        .collect();
     ModelIr {
         dynamics,
         dynamics_with_disturbances,
@@ -98,8 +107,50 @@ pub fn lower(model: &mut Model, analysis: &Analysis, controllers: &[Controller])
         ref_len,
         controllers,
         reference_symbols,
-        integral_symbol,
+        integral_symbols,
     }
+}
+
+/// One output's part of a law: its name in comments (`h` for a one-output model), its
+/// reference entries and its integral state.
+struct Channel<'a> {
+    index: usize,
+    name: String,
+    r: usize,
+    out: &'a crate::lie::OutputAnalysis,
+    /// y*, y*', ..., y*^(r) of this output.
+    refs: Vec<Operand>,
+    reference: Vec<SymbolId>,
+    integral: SymbolId,
+}
+
+fn channels<'a>(
+    model: &Model,
+    analysis: &'a Analysis,
+    reference: &[SymbolId],
+    integral: &[SymbolId],
+) -> Vec<Channel<'a>> {
+    let m = analysis.outputs.len();
+    let mut offset = 0;
+    analysis
+        .outputs
+        .iter()
+        .enumerate()
+        .map(|(index, out)| {
+            let r = out.relative_degree;
+            let reference = reference[offset..offset + r + 1].to_vec();
+            offset += r + 1;
+            Channel {
+                index,
+                name: if m == 1 { "h".to_string() } else { model.outputs[index].name.clone() },
+                r,
+                out,
+                refs: reference.iter().map(|&s| Operand::Symbol(s)).collect(),
+                reference,
+                integral: integral[index],
+            }
+        })
+        .collect()
 }
 
 fn lower_controller(
@@ -107,128 +158,168 @@ fn lower_controller(
     analysis: &Analysis,
     c: &Controller,
     reference: &[SymbolId],
-    integral: SymbolId,
+    integral: &[SymbolId],
 ) -> ControllerIr {
-    let out = &analysis.outputs[0];
-    let r = out.relative_degree;
+    let channels = channels(model, analysis, reference, integral);
+    let m = channels.len();
+    let output_names: Vec<&str> = model.outputs.iter().map(|o| o.name.as_str()).collect();
+    let gains = c.law.gains(&output_names);
     // The parameters are fixed between steps: what depends on them alone is grouped, so
     // the generated code computes it once, when they are set.
     let params: Vec<SymbolId> = model.params.iter().map(|p| p.symbol).collect();
     let exprs = &model.exprs;
     let mut b = Builder::with_fixed(exprs, varying_symbols(model));
-    let refs: Vec<Operand> = reference.iter().map(|&s| Operand::Symbol(s)).collect();
-    let w = Operand::Symbol(integral);
     let constant = Operand::Const;
     // The law's combination is built operation by operation, so it keeps its shape
     // (c_k * e_k, each e_k once) instead of being distributed into the Lie derivatives.
-    let (program, finish, gains, labels) = match &c.law {
+    let (program, finish, labels) = match &c.law {
         Law::Fl { integral: has_integral, poly } => {
-            let z: Vec<Operand> = out.lf.iter().map(|&e| b.lower(e)).collect();
-            let decoupling = b.lower(out.lg_lf[0]);
-            // e_k = L_f^k h - y*^(k)
-            let errors: Vec<Operand> = (0..r).map(|k| b.op(Op::Sub(z[k], refs[k]))).collect();
-            // v = y*^(r) - sum_k c_k e_k   (- c_0 ∫e, the others shifted, with the integral)
-            let coefficients = &poly.coefficients;
             let shift = usize::from(*has_integral);
-            let mut v = refs[r];
-            if *has_integral {
-                let t = scaled(&mut b, coefficients[0], w);
-                v = b.op(Op::Sub(v, t));
-            }
-            for (k, &e) in errors.iter().enumerate() {
-                if !coefficients[k + shift].is_zero() {
-                    let t = scaled(&mut b, coefficients[k + shift], e);
+            let mut labels = Vec::new();
+            let (mut numerators, mut rows, mut e0s) = (Vec::new(), Vec::new(), Vec::new());
+            for ch in &channels {
+                let (r, refs, name) = (ch.r, &ch.refs, &ch.name);
+                let z: Vec<Operand> = ch.out.lf.iter().map(|&e| b.lower(e)).collect();
+                let row: Vec<Operand> = ch.out.lg_lf.iter().map(|&e| b.lower(e)).collect();
+                // e_k = L_f^k h - y*^(k)
+                let errors: Vec<Operand> = (0..r).map(|k| b.op(Op::Sub(z[k], refs[k]))).collect();
+                // v = y*^(r) - sum_k c_k e_k   (- c_0 ∫e, the others shifted, with the integral)
+                let coefficients = &poly[ch.index].coefficients;
+                let mut v = refs[r];
+                if *has_integral {
+                    let t = scaled(&mut b, coefficients[0], Operand::Symbol(ch.integral));
                     v = b.op(Op::Sub(v, t));
                 }
+                for (k, &e) in errors.iter().enumerate() {
+                    if !coefficients[k + shift].is_zero() {
+                        let t = scaled(&mut b, coefficients[k + shift], e);
+                        v = b.op(Op::Sub(v, t));
+                    }
+                }
+                let numerator = b.op(Op::Sub(v, z[r]));
+                labels.extend(lie_labels(model, ch, &z, &row));
+                labels.extend(
+                    errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))),
+                );
+                let what = if m == 1 { "v - L_f^r h".to_string() } else { format!("v_{i} - L_f^{r} {name}", i = ch.index) };
+                labels.push((numerator, format!("{what}, v = y*^(r) - the gains times the errors")));
+                numerators.push(numerator);
+                rows.extend(row);
+                e0s.push(errors[0]);
             }
-            let numerator = b.op(Op::Sub(v, z[r]));
-            let gains = c.law.gains();
-            let finish = Finish::Fl { integral: has_integral.then(|| coefficients[0]) };
-            let mut labels = lie_labels(&z, decoupling, r);
-            labels.extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} h - y*^({k})"))));
-            labels.push((numerator, "v - L_f^r h, v = y*^(r) - the gains times the errors".into()));
-            let structured = (b.finish(vec![numerator, decoupling, errors[0]]), labels);
+            let structured = (b.finish([numerators, rows, e0s].concat()), labels);
             // The same law with the gains multiplied into the Lie derivatives, expanded
             // and factored: with numeric parameters the linear terms merge, which can
             // beat the structured form. The cheaper per step is kept.
             let merged = {
                 let ex = &mut model.exprs;
-                let refs_e: Vec<ExprId> = reference.iter().map(|&s| ex.sym(s)).collect();
-                let mut terms = vec![refs_e[r], ex.neg(out.lf[r])];
-                if *has_integral {
-                    let (c0, w) = (ex.num(coefficients[0]), ex.sym(integral));
-                    let t = ex.mul2(c0, w);
-                    terms.push(ex.neg(t));
-                }
-                for k in 0..r {
-                    let ck = ex.num(coefficients[k + shift]);
-                    let e = ex.sub(out.lf[k], refs_e[k]);
-                    let t = ex.mul2(ck, e);
-                    terms.push(ex.neg(t));
-                }
-                let sum = ex.add(&terms);
-                let expanded = ex.expand(sum);
-                let numerator = ex.factor(expanded);
+                let roots: Vec<ExprId> = channels
+                    .iter()
+                    .map(|ch| {
+                        let (r, out, coefficients) = (ch.r, ch.out, &poly[ch.index].coefficients);
+                        let refs_e: Vec<ExprId> = ch.reference.iter().map(|&s| ex.sym(s)).collect();
+                        let mut terms = vec![refs_e[r], ex.neg(out.lf[r])];
+                        if *has_integral {
+                            let (c0, w) = (ex.num(coefficients[0]), ex.sym(ch.integral));
+                            let t = ex.mul2(c0, w);
+                            terms.push(ex.neg(t));
+                        }
+                        for k in 0..r {
+                            let ck = ex.num(coefficients[k + shift]);
+                            let e = ex.sub(out.lf[k], refs_e[k]);
+                            let t = ex.mul2(ck, e);
+                            terms.push(ex.neg(t));
+                        }
+                        let sum = ex.add(&terms);
+                        let expanded = ex.expand(sum);
+                        ex.factor(expanded)
+                    })
+                    .collect();
                 let mut b = Builder::with_fixed(&model.exprs, varying_symbols(model));
-                let n = b.lower(numerator);
-                let d = b.lower(out.lg_lf[0]);
-                let z0 = b.lower(out.lf[0]);
-                let e0 = b.op(Op::Sub(z0, Operand::Symbol(reference[0])));
-                let labels = vec![
-                    (n, "v - L_f^r h, with the gains multiplied into the Lie derivatives".to_string()),
-                    (d, format!("L_g L_f^{} h", r - 1)),
-                    (e0, "e_0 = h - y*".to_string()),
-                ];
-                (b.finish(vec![n, d, e0]), labels)
+                let (mut numerators, mut rows, mut e0s, mut labels) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+                for (ch, &root) in channels.iter().zip(&roots) {
+                    let n = b.lower(root);
+                    let row: Vec<Operand> = ch.out.lg_lf.iter().map(|&e| b.lower(e)).collect();
+                    let z0 = b.lower(ch.out.lf[0]);
+                    let e0 = b.op(Op::Sub(z0, ch.refs[0]));
+                    let what = if m == 1 { "v - L_f^r h".to_string() } else { format!("v_{} - L_f^{} {}", ch.index, ch.r, ch.name) };
+                    labels.push((n, format!("{what}, with the gains multiplied into the Lie derivatives")));
+                    labels.extend(decoupling_labels(model, ch, &row));
+                    labels.push((e0, format!("e_0 = {} - y*", ch.name)));
+                    numerators.push(n);
+                    rows.extend(row);
+                    e0s.push(e0);
+                }
+                (b.finish([numerators, rows, e0s].concat()), labels)
             };
             let (program, labels) = cheaper_program(structured, merged, &params);
-            (program, finish, gains, labels)
+            let finish = Finish::Fl {
+                integral: has_integral.then(|| poly.iter().map(|p| p.coefficients[0]).collect()),
+            };
+            (program, finish, labels)
         }
         Law::Sta { integral: has_integral, surface, w: big_w, a, equivalent } => {
-            // L_f^r h only enters the equivalent control.
-            let needed = if *equivalent { r + 1 } else { r };
-            let z: Vec<Operand> = out.lf[..needed].iter().map(|&e| b.lower(e)).collect();
-            let decoupling = b.lower(out.lg_lf[0]);
-            let errors: Vec<Operand> = (0..r).map(|k| b.op(Op::Sub(z[k], refs[k]))).collect();
-            // σ = sum_k α_k q^(k), α_deg = 1, with q = e_0 (q = ∫e with the integral):
-            // q^(k) is e_k (e_(k-1) with the integral, and q itself is ∫e).
-            let q = |k: usize| -> Operand {
-                if *has_integral { if k == 0 { w } else { errors[k - 1] } } else { errors[k] }
-            };
-            let alphas = &surface.coefficients;
-            let degree = surface.degree();
-            let mut sigma = q(degree);
-            for k in (0..degree).rev() {
-                if !alphas[k].is_zero() {
-                    let t = scaled(&mut b, alphas[k], q(k));
-                    sigma = b.op(Op::Add(sigma, t));
-                }
-            }
-            let numerator = if *equivalent {
-                // σ' = L_f^r h + L_g L_f^(r-1) h u - y*^(r) + sum_(k<deg) α_k q^(k+1): the
-                // equivalent control cancels all of it but the input's own term.
-                let mut acc = b.op(Op::Sub(refs[r], z[r]));
-                for k in 0..degree {
+            let mut labels = Vec::new();
+            let (mut sigmas, mut numerators, mut rows, mut e0s) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            for ch in &channels {
+                let (r, refs, name) = (ch.r, &ch.refs, &ch.name);
+                // L_f^r h only enters the equivalent control.
+                let needed = if *equivalent { r + 1 } else { r };
+                let z: Vec<Operand> = ch.out.lf[..needed].iter().map(|&e| b.lower(e)).collect();
+                let row: Vec<Operand> = ch.out.lg_lf.iter().map(|&e| b.lower(e)).collect();
+                let errors: Vec<Operand> = (0..r).map(|k| b.op(Op::Sub(z[k], refs[k]))).collect();
+                // σ = sum_k α_k q^(k), α_deg = 1, with q = e_0 (q = ∫e with the integral):
+                // q^(k) is e_k (e_(k-1) with the integral, and q itself is ∫e).
+                let w = Operand::Symbol(ch.integral);
+                let q = |k: usize| -> Operand {
+                    if *has_integral { if k == 0 { w } else { errors[k - 1] } } else { errors[k] }
+                };
+                let alphas = &surface[ch.index].coefficients;
+                let degree = surface[ch.index].degree();
+                let mut sigma = q(degree);
+                for k in (0..degree).rev() {
                     if !alphas[k].is_zero() {
-                        let t = scaled(&mut b, alphas[k], q(k + 1));
-                        acc = b.op(Op::Sub(acc, t));
+                        let t = scaled(&mut b, alphas[k], q(k));
+                        sigma = b.op(Op::Add(sigma, t));
                     }
                 }
-                acc
-            } else {
-                constant(Number::ZERO)
-            };
-            let gains = c.law.gains();
-            let finish = Finish::Sta { a: *a, w: *big_w, integral: has_integral.then(|| alphas[0]) };
-            let mut labels = lie_labels(&z, decoupling, r);
-            labels.extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} h - y*^({k})"))));
-            labels.push((sigma, "σ, the sliding variable".into()));
-            if *equivalent {
-                labels.push((numerator, "the equivalent control's numerator".into()));
+                let numerator = if *equivalent {
+                    // σ' = L_f^r h + L_g L_f^(r-1) h u - y*^(r) + sum_(k<deg) α_k q^(k+1): the
+                    // equivalent control cancels all of it but the input's own term.
+                    let mut acc = b.op(Op::Sub(refs[r], z[r]));
+                    for k in 0..degree {
+                        if !alphas[k].is_zero() {
+                            let t = scaled(&mut b, alphas[k], q(k + 1));
+                            acc = b.op(Op::Sub(acc, t));
+                        }
+                    }
+                    acc
+                } else {
+                    constant(Number::ZERO)
+                };
+                labels.extend(lie_labels(model, ch, &z, &row));
+                labels.extend(
+                    errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))),
+                );
+                let of = if m == 1 { String::new() } else { format!(" of {name}") };
+                labels.push((sigma, format!("σ, the sliding variable{of}")));
+                if *equivalent {
+                    labels.push((numerator, format!("the equivalent control's numerator{of}")));
+                }
+                sigmas.push(sigma);
+                numerators.push(numerator);
+                rows.extend(row);
+                e0s.push(errors[0]);
             }
-            (b.finish(vec![sigma, numerator, decoupling, errors[0]]), finish, gains, labels)
+            let finish = Finish::Sta {
+                a: a.clone(),
+                w: big_w.clone(),
+                integral: has_integral.then(|| surface.iter().map(|s| s.coefficients[0]).collect()),
+            };
+            (b.finish([sigmas, numerators, rows, e0s].concat()), finish, labels)
         }
         Law::Pid { on, rate, kp, ki, kd, .. } => {
+            let refs = &channels[0].refs;
             // e = on - y*, e' = d/dt on - y*'; base = -k_p e - k_d e'.
             let on = b.lower(*on);
             let e = b.op(Op::Sub(on, refs[0]));
@@ -243,20 +334,36 @@ fn lower_controller(
                 let t = scaled(&mut b, *kd, de);
                 base = b.op(Op::Sub(base, t));
             }
-            let gains = c.law.gains();
             let labels = vec![(e, "e = on - y*".to_string()), (base, "-k_p e - k_d e'".to_string())];
-            (b.finish(vec![base, e]), Finish::Pid { ki: *ki }, gains, labels)
+            (b.finish(vec![base, e]), Finish::Pid { ki: *ki }, labels)
         }
     };
     ControllerIr { controller: c.clone(), program, finish, gains, labels }
 }
 
-/// `L_f^k h` for the Lie derivatives' operands, and the decoupling term's.
-fn lie_labels(z: &[Operand], decoupling: Operand, r: usize) -> Vec<(Operand, String)> {
-    let mut labels: Vec<(Operand, String)> =
-        z.iter().enumerate().map(|(k, &o)| (o, if k == 0 { "h".to_string() } else { format!("L_f^{k} h") })).collect();
-    labels.push((decoupling, format!("L_g L_f^{} h", r - 1)));
+/// `L_f^k h` for the Lie derivatives' operands, and the decoupling row's.
+fn lie_labels(model: &Model, ch: &Channel, z: &[Operand], row: &[Operand]) -> Vec<(Operand, String)> {
+    let name = &ch.name;
+    let mut labels: Vec<(Operand, String)> = z
+        .iter()
+        .enumerate()
+        .map(|(k, &o)| (o, if k == 0 { name.to_string() } else { format!("L_f^{k} {name}") }))
+        .collect();
+    labels.extend(decoupling_labels(model, ch, row));
     labels
+}
+
+/// `L_g L_f^(r-1) h`, or with several outputs `A[i][j] = L_uj L_f^(r_i-1) y_i`.
+fn decoupling_labels(model: &Model, ch: &Channel, row: &[Operand]) -> Vec<(Operand, String)> {
+    if row.len() == 1 && ch.name == "h" {
+        return vec![(row[0], format!("L_g L_f^{} h", ch.r - 1))];
+    }
+    row.iter()
+        .enumerate()
+        .map(|(j, &o)| {
+            (o, format!("A[{}][{j}] = L_{} L_f^{} {}", ch.index, model.inputs[j].name, ch.r - 1, ch.name))
+        })
+        .collect()
 }
 
 /// Every symbol but the parameters.

@@ -245,3 +245,192 @@ pub fn finish_pid<T: Real>(base: T, e: T, integral: &mut T, ki: T, dt: T, limits
     }
     out
 }
+
+/// A MIMO controller's internal states, one of each per output (zero at `reset`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InternalStates<T, const M: usize> {
+    /// ∫e_i (IFL, ISTA).
+    pub integral: [T; M],
+    /// ν_i, the super-twisting integral states.
+    pub twisting: [T; M],
+}
+
+impl<T: Real, const M: usize> Default for InternalStates<T, M> {
+    fn default() -> Self {
+        InternalStates { integral: [T::ZERO; M], twisting: [T::ZERO; M] }
+    }
+}
+
+/// The telemetry of a MIMO step, per output i: σ_i, ∫e_i, ν_i and input i before
+/// saturation.
+pub fn telemetry_all<T: Real, const M: usize>(
+    sigma: [T; M],
+    state: &InternalStates<T, M>,
+    out: &Outputs<T, M>,
+) -> [Telemetry<T>; M] {
+    let mut t = [Telemetry { sigma: T::ZERO, integral: T::ZERO, twisting: T::ZERO, unsaturated: T::ZERO }; M];
+    for (i, t) in t.iter_mut().enumerate() {
+        *t = Telemetry {
+            sigma: sigma[i],
+            integral: state.integral[i],
+            twisting: state.twisting[i],
+            unsaturated: out.unsaturated[i],
+        };
+    }
+    t
+}
+
+/// The result of one MIMO step's output stage: one value per input.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outputs<T, const M: usize> {
+    pub value: [T; M],
+    pub unsaturated: [T; M],
+    pub status: Status,
+    /// The reciprocal condition number of the decoupling matrix A(x) in the 1-norm
+    /// (0 when it could not be inverted or nothing was computed).
+    pub rcond: T,
+}
+
+/// Every input at its safe output, with `flag` set.
+pub fn fault_all<T: Real, const M: usize>(limits: [Limits<T>; M], flag: Status) -> Outputs<T, M> {
+    let safe = limits.map(Limits::safe);
+    Outputs { value: safe, unsaturated: safe, status: flag, rcond: T::ZERO }
+}
+
+/// u = A^-1 numerator, each entry saturated to its input's limits, and A^-1 (for the
+/// integral states' anti-windup). A non-finite numerator or matrix is `NON_FINITE`; a
+/// matrix that cannot be inverted, or whose reciprocal condition number is below
+/// `min_rcond`, is `SINGULAR`: every input at its safe output.
+pub fn solve_and_saturate<T: Real, const M: usize>(
+    numerator: [T; M],
+    decoupling: &[[T; M]; M],
+    min_rcond: T,
+    limits: [Limits<T>; M],
+) -> (Outputs<T, M>, [[T; M]; M]) {
+    let none = [[T::ZERO; M]; M];
+    if !all_finite(&numerator) || !decoupling.iter().all(|row| all_finite(row)) {
+        return (fault_all(limits, Status::NON_FINITE), none);
+    }
+    let Some(inverse) = crate::decoupling::invert(decoupling) else {
+        return (fault_all(limits, Status::SINGULAR), none);
+    };
+    if !(inverse.rcond >= min_rcond) {
+        let mut out = fault_all(limits, Status::SINGULAR);
+        out.rcond = inverse.rcond;
+        return (out, none);
+    }
+    let u = crate::decoupling::apply(&inverse.inverse, &numerator);
+    let mut out = Outputs { value: u, unsaturated: u, status: Status::empty(), rcond: inverse.rcond };
+    for ((value, &u), &limit) in out.value.iter_mut().zip(&u).zip(&limits) {
+        let o = saturate(u, limit);
+        if o.status.contains(Status::NON_FINITE) {
+            // An overflow in A^-1 n: as singular as a zero determinant.
+            let mut out = fault_all(limits, Status::SINGULAR);
+            out.rcond = inverse.rcond;
+            return (out, none);
+        }
+        *value = o.value;
+        out.status |= o.status;
+    }
+    (out, inverse.inverse)
+}
+
+/// Integrates each `state[i]' = rate[i]` over `dt` (forward Euler), except those whose
+/// increment would drive a saturated input further into saturation: `sensitivity[j][i]` is
+/// d u_j / d state_i. The MIMO form of [`integrate`]'s conditional integration.
+pub fn integrate_all<T: Real, const M: usize>(
+    state: &mut [T; M],
+    rate: [T; M],
+    dt: T,
+    sensitivity: &[[T; M]; M],
+    output: &Outputs<T, M>,
+    limits: &[Limits<T>; M],
+) {
+    for i in 0..M {
+        let mut winding_up = false;
+        for j in 0..M {
+            let push = sensitivity[j][i] * rate[i];
+            let (u, l) = (output.unsaturated[j], limits[j]);
+            winding_up |= (u > l.hi && push > T::ZERO) || (u < l.lo && push < T::ZERO);
+        }
+        if !winding_up {
+            state[i] += rate[i] * dt;
+        }
+    }
+}
+
+/// `-c[i] * inverse[j][i]`: how u_j moves with the integral state of output i, whose gain
+/// in v_i is -c_i.
+fn scaled_columns<T: Real, const M: usize>(inverse: &[[T; M]; M], c: &[T; M]) -> [[T; M]; M] {
+    let mut out = *inverse;
+    for row in out.iter_mut() {
+        for (v, &ci) in row.iter_mut().zip(c) {
+            *v = -ci * *v;
+        }
+    }
+    out
+}
+
+/// The end of a MIMO feedback-linearizing step: u = A(x)^-1 (v - b(x)), given
+/// `numerator[i]` = v_i - L_f^(r_i) h_i and A(x) = `decoupling`. With integrals (IFL),
+/// `integral` is (∫e, c_0 per output): ∫e_i moves by e_0i dt, unless that winds up a
+/// saturated input.
+pub fn finish_fl_mimo<T: Real, const M: usize>(
+    numerator: [T; M],
+    decoupling: &[[T; M]; M],
+    e0: [T; M],
+    integral: Option<(&mut [T; M], [T; M])>,
+    min_rcond: T,
+    dt: T,
+    limits: [Limits<T>; M],
+) -> Outputs<T, M> {
+    let (out, inverse) = solve_and_saturate(numerator, decoupling, min_rcond, limits);
+    if let Some((w, c0)) = integral {
+        if !out.status.intersects(Status::NON_FINITE.union(Status::SINGULAR)) {
+            integrate_all(w, e0, dt, &scaled_columns(&inverse, &c0), &out, &limits);
+        }
+    }
+    out
+}
+
+/// The super-twisting gains and states of a MIMO step, one entry per output.
+#[derive(Debug)]
+pub struct TwistingAll<'a, T, const M: usize> {
+    pub a: [T; M],
+    pub w: [T; M],
+    /// ν_i' = -W_i sign(σ_i).
+    pub nu: &'a mut [T; M],
+    /// With integral surfaces (ISTA): (∫e, α_0 per output).
+    pub integral: Option<(&'a mut [T; M], [T; M])>,
+}
+
+/// The end of a MIMO super-twisting step: u = A(x)^-1 (numerator - a_i sqrt|σ_i| sign σ_i
+/// + ν_i)_i, with `numerator` the equivalent control's (0 for the literal law (13)); then
+/// every ν_i and ∫e_i advance by forward Euler, with anti-windup.
+pub fn finish_sta_mimo<T: Real, const M: usize>(
+    sigma: [T; M],
+    numerator: [T; M],
+    decoupling: &[[T; M]; M],
+    e0: [T; M],
+    twisting: TwistingAll<'_, T, M>,
+    min_rcond: T,
+    dt: T,
+    limits: [Limits<T>; M],
+) -> Outputs<T, M> {
+    let mut total = numerator;
+    for i in 0..M {
+        total[i] += twisting_term(sigma[i], twisting.a[i], twisting.nu[i]);
+    }
+    let (out, inverse) = solve_and_saturate(total, decoupling, min_rcond, limits);
+    if !out.status.intersects(Status::NON_FINITE.union(Status::SINGULAR)) {
+        let mut rate = [T::ZERO; M];
+        for i in 0..M {
+            rate[i] = -twisting.w[i] * math::sign(sigma[i]);
+        }
+        integrate_all(twisting.nu, rate, dt, &inverse, &out, &limits);
+        if let Some((w, alpha0)) = twisting.integral {
+            integrate_all(w, e0, dt, &scaled_columns(&inverse, &alpha0), &out, &limits);
+        }
+    }
+    out
+}

@@ -7,7 +7,8 @@
 //! | module | what it holds |
 //! |---|---|
 //! | [`board`] | the [`Board`] trait (counters in, commands out, a tick, a safe state) and [`ControlLoop`], the one sampled loop every target runs, with its fault reactions |
-//! | [`control`] | the model-independent half of generated controllers: division by the decoupling term, saturation, super-twisting, anti-windup, and the [`Controller`] trait |
+//! | [`control`] | the model-independent half of generated controllers: division by the decoupling term (or, MIMO, solving with the decoupling matrix), saturation, super-twisting, anti-windup, and the [`Controller`] trait |
+//! | [`decoupling`] | the decoupling matrix A(x) inverted allocation-free: closed form up to 3x3, LU with partial pivoting beyond, and its reciprocal condition number |
 //! | [`real`] | [`Real`] (`f32`, `f64`) and [`math`], the free functions generated code calls (`math::sin(t0)`), all through `libm` |
 //! | [`status`] | [`Status`], the flags a step reports instead of failing (`SATURATED`, `SINGULAR`, `NON_FINITE`, ...) |
 //! | [`trajectory`] | rest-to-rest references `y*(t)` with analytic derivatives (the paper's Bézier-type polynomial, Sec. II-A) |
@@ -33,6 +34,7 @@
 
 pub mod board;
 pub mod control;
+pub mod decoupling;
 pub mod estimator;
 pub mod integrator;
 pub mod isi;

@@ -230,16 +230,29 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>) ->
         .iter()
         .map(|c| {
             use liectl_dsl::synth::Law;
+            // One polynomial, or one per output: `y1: s^4 + ...; y2: ...`.
+            let polynomials = |polys: &[liectl_dsl::synth::poly::Poly]| {
+                if polys.len() == 1 {
+                    return polys[0].display();
+                }
+                let outputs = model.outputs.iter();
+                outputs.zip(polys).map(|(o, p)| format!("{}: {}", o.name, p.display())).collect::<Vec<_>>().join("; ")
+            };
             let (kind, polynomial) = match &c.law {
-                Law::Fl { integral, poly } => (if *integral { "fl (integral)" } else { "fl" }, Some(poly.display())),
+                Law::Fl { integral, poly } => (if *integral { "fl (integral)" } else { "fl" }, Some(polynomials(poly))),
                 Law::Sta { integral, surface, .. } => {
-                    (if *integral { "sta (integral)" } else { "sta" }, Some(surface.display()))
+                    (if *integral { "sta (integral)" } else { "sta" }, Some(polynomials(surface)))
                 }
                 Law::Pid { .. } => ("pid", None),
             };
-            let mut gains: Vec<(String, f64)> = c.law.gains().into_iter().map(|(n, v)| (n, v.to_f64())).collect();
+            let names: Vec<&str> = model.outputs.iter().map(|o| o.name.as_str()).collect();
+            let mut gains: Vec<(String, f64)> =
+                c.law.gains(&names).into_iter().map(|(n, v)| (n, v.to_f64())).collect();
             if let Law::Sta { equivalent, .. } = &c.law {
                 gains.push(("equivalent".into(), if *equivalent { 1.0 } else { 0.0 }));
+            }
+            if names.len() > 1 {
+                gains.push(("min_rcond".into(), c.min_rcond.to_f64()));
             }
             ControllerEntry {
                 name: c.name.clone(),
@@ -399,8 +412,16 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
         let _ = writeln!(out, "\ncontrollers:");
         for c in &report.controllers {
             let poly = c.polynomial.as_ref().map(|p| format!(", p(s) = {p}")).unwrap_or_default();
-            let gains: Vec<String> = c.gains.iter().map(|(n, v)| format!("{n} = {v}")).collect();
-            let _ = writeln!(out, "  {} ({}, type {}){poly}\n    {}", c.name, c.kind, c.type_name, gains.join(", "));
+            let _ = write!(out, "  {} ({}, type {}){poly}", c.name, c.kind, c.type_name);
+            // One line per output (`y1.k0 = ...`), then the block's own settings.
+            let mut line_of = None;
+            for (i, (n, v)) in c.gains.iter().enumerate() {
+                let prefix = n.split_once('.').map(|(o, _)| o);
+                let separator = if i > 0 && prefix == line_of { ", " } else { "\n    " };
+                line_of = prefix;
+                let _ = write!(out, "{separator}{n} = {v}");
+            }
+            let _ = writeln!(out);
         }
     }
     let _ = writeln!(out, "\ncost (nodes as a tree / distinct nodes / operations after CSE):");

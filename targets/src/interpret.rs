@@ -10,7 +10,7 @@
 use liectl_dsl::Compiled;
 use liectl_dsl::ir::{ControllerIr, Finish};
 use liectl_dsl::sym::{SymbolId, Tape};
-use liectl_runtime::control::{self, InternalState, Twisting};
+use liectl_runtime::control::{self, InternalState, InternalStates, Twisting, TwistingAll};
 use liectl_runtime::{Limits, Status, Telemetry};
 
 /// One controller block of a model, run without compiling anything.
@@ -21,30 +21,51 @@ pub struct Interpreted {
     /// The controller's program in register form.
     tape: Tape,
     /// Its register file: constants, parameters (set by `new` and `set_param`), then per
-    /// step the states, the reference and the integral state.
+    /// step the states, the reference and the integral states.
     registers: Vec<f64>,
     /// Whether a parameter changed since the parameter-only instructions last ran.
     stale: bool,
-    /// The registers of the states, the reference entries and the integral state (`None`
-    /// for one the program does not read).
+    /// The registers of the states, the reference entries and each output's integral
+    /// state (`None` for one the program does not read).
     state_registers: Vec<Option<usize>>,
     reference_registers: Vec<Option<usize>>,
-    integral_register: Option<usize>,
+    integral_registers: Vec<Option<usize>>,
     param_registers: Vec<(String, Option<usize>)>,
-    limits: Limits<f64>,
-    state: InternalState<f64>,
+    /// Each input's limits.
+    limits: Vec<Limits<f64>>,
+    /// One internal state per output.
+    state: Vec<InternalState<f64>>,
     status: Status,
-    telemetry: Telemetry<f64>,
+    /// One per output.
+    telemetry: Vec<Telemetry<f64>>,
+    /// The last step's reciprocal condition number of the decoupling matrix (MIMO).
+    rcond: f64,
     outputs: Vec<f64>,
-    log: [(&'static str, f64); 4],
+    log: Vec<(&'static str, f64)>,
 }
 
+/// The most outputs the interpreter runs a MIMO law for (the runtime's functions are
+/// generic over the count; the interpreter instantiates them up to this).
+pub const MAX_OUTPUTS: usize = 6;
+
 impl Interpreted {
-    /// The controller block called `name`, with the model's default parameters.
+    /// The controller block called `name`, with the model's default parameters (`None` if
+    /// there is no such block, or it has more than [`MAX_OUTPUTS`] outputs).
     pub fn new(compiled: &Compiled, name: &str) -> Option<Interpreted> {
         let ir = compiled.ir.controllers.iter().find(|c| c.controller.name == name)?.clone();
         let model = &compiled.analyzed.model;
-        let (lo, hi) = model.inputs[0].range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+        let m = model.outputs.len();
+        if m > MAX_OUTPUTS {
+            return None;
+        }
+        let limits = model
+            .inputs
+            .iter()
+            .map(|u| {
+                let (lo, hi) = u.range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+                Limits { lo, hi }
+            })
+            .collect();
         let outputs = vec![0.0; ir.program.outputs.len()];
         let params: Vec<SymbolId> = model.params.iter().map(|p| p.symbol).collect();
         let tape = Tape::with_invariant(&ir.program, |s| params.contains(&s));
@@ -55,17 +76,22 @@ impl Interpreted {
             name: name.to_string(),
             state_registers: model.states.iter().map(|s| register(s.symbol)).collect(),
             reference_registers: compiled.ir.reference_symbols.iter().map(|&s| register(s)).collect(),
-            integral_register: register(compiled.ir.integral_symbol),
+            integral_registers: compiled.ir.integral_symbols.iter().map(|&s| register(s)).collect(),
             param_registers: model.params.iter().map(|p| (p.name.clone(), register(p.symbol))).collect(),
             registers,
             stale: true,
             tape,
-            limits: Limits { lo, hi },
-            state: InternalState::default(),
+            limits,
+            state: vec![InternalState::default(); m],
             status: Status::empty(),
-            telemetry: Telemetry::default(),
+            telemetry: vec![Telemetry::default(); m],
+            rcond: 0.0,
             outputs,
-            log: log_entries(Telemetry::default()),
+            log: {
+                let mut log = Vec::new();
+                log_into(&mut log, &vec![Telemetry::default(); m], 0.0);
+                log
+            },
             ir,
         })
     }
@@ -95,28 +121,46 @@ impl Interpreted {
     }
 
     pub fn reset(&mut self) {
-        self.state = InternalState::default();
+        self.state.iter_mut().for_each(|s| *s = InternalState::default());
         self.status = Status::empty();
-        self.telemetry = Telemetry::default();
+        self.telemetry.iter_mut().for_each(|t| *t = Telemetry::default());
+        self.rcond = 0.0;
     }
 
     pub fn status(&self) -> Status {
         self.status
     }
 
+    /// The first output's telemetry (all of them: [`Interpreted::telemetries`]).
     pub fn telemetry(&self) -> Telemetry<f64> {
-        self.telemetry
+        self.telemetry[0]
+    }
+
+    /// Each output's telemetry, as the generated MIMO `telemetries` gives it.
+    pub fn telemetries(&self) -> &[Telemetry<f64>] {
+        &self.telemetry
+    }
+
+    /// The last step's reciprocal condition number of the decoupling matrix (0 for a
+    /// one-output model), as the generated MIMO `rcond` gives it.
+    pub fn rcond(&self) -> f64 {
+        self.rcond
     }
 
     /// One control sample, as the generated `step` does it (`u` has one entry per input).
     pub fn step(&mut self, x: &[f64], reference: &[f64], dt: f64, u: &mut [f64]) -> Status {
-        let limits = self.limits;
+        let m = self.limits.len();
         if !(control::all_finite(x) && control::all_finite(reference) && dt.is_finite()) {
-            let out = control::fault(limits, Status::NON_FINITE);
-            self.status = out.status;
-            self.telemetry.unsaturated = out.unsaturated;
-            self.log = log_entries(self.telemetry);
-            u[0] = out.value;
+            for (i, &limits) in self.limits.iter().enumerate() {
+                let out = control::fault(limits, Status::NON_FINITE);
+                self.status = out.status;
+                self.telemetry[i].unsaturated = out.unsaturated;
+                u[i] = out.value;
+            }
+            if m > 1 {
+                self.rcond = 0.0;
+            }
+            log_into(&mut self.log, &self.telemetry, self.rcond);
             return self.status;
         }
         if self.stale {
@@ -134,39 +178,112 @@ impl Interpreted {
                 r[register] = v;
             }
         }
-        if let Some(register) = self.integral_register {
-            r[register] = self.state.integral;
+        for (&register, state) in self.integral_registers.iter().zip(&self.state) {
+            if let Some(register) = register {
+                r[register] = state.integral;
+            }
         }
         self.tape.run(r);
         self.tape.outputs_into(r, &mut self.outputs);
+        if m > 1 {
+            self.status = match m {
+                2 => self.finish_mimo::<2>(dt, u),
+                3 => self.finish_mimo::<3>(dt, u),
+                4 => self.finish_mimo::<4>(dt, u),
+                5 => self.finish_mimo::<5>(dt, u),
+                _ => self.finish_mimo::<MAX_OUTPUTS>(dt, u),
+            };
+            log_into(&mut self.log, &self.telemetry, self.rcond);
+            return self.status;
+        }
         let o = &self.outputs;
+        let limits = self.limits[0];
+        let state = &mut self.state[0];
         let mut sigma = 0.0;
         let out = match &self.ir.finish {
             Finish::Fl { integral } => {
-                let integral = integral.map(|c0| (&mut self.state.integral, c0.to_f64()));
+                let integral = integral.as_ref().map(|c0| (&mut state.integral, c0[0].to_f64()));
                 control::finish_fl(o[0], o[1], o[2], integral, dt, limits)
             }
             Finish::Sta { a, w, integral } => {
                 sigma = o[0];
                 let twisting = Twisting {
-                    a: a.to_f64(),
-                    w: w.to_f64(),
-                    nu: &mut self.state.twisting,
-                    integral: integral.map(|alpha0| (&mut self.state.integral, alpha0.to_f64())),
+                    a: a[0].to_f64(),
+                    w: w[0].to_f64(),
+                    nu: &mut state.twisting,
+                    integral: integral.as_ref().map(|alpha0| (&mut state.integral, alpha0[0].to_f64())),
                 };
                 control::finish_sta(o[0], o[1], o[2], o[3], twisting, dt, limits)
             }
-            Finish::Pid { ki } => control::finish_pid(o[0], o[1], &mut self.state.integral, ki.to_f64(), dt, limits),
+            Finish::Pid { ki } => control::finish_pid(o[0], o[1], &mut state.integral, ki.to_f64(), dt, limits),
         };
         self.status = out.status;
-        self.telemetry = Telemetry {
-            sigma,
-            integral: self.state.integral,
-            twisting: self.state.twisting,
-            unsaturated: out.unsaturated,
-        };
+        self.telemetry[0] =
+            Telemetry { sigma, integral: state.integral, twisting: state.twisting, unsaturated: out.unsaturated };
         u[0] = out.value;
+        log_into(&mut self.log, &self.telemetry, self.rcond);
         self.status
+    }
+
+    /// The end of a step with `M` outputs: the program's outputs (laid out as
+    /// [`Finish`] says) through `finish_fl_mimo` or `finish_sta_mimo`, as the generated
+    /// code calls them.
+    fn finish_mimo<const M: usize>(&mut self, dt: f64, u: &mut [f64]) -> Status {
+        let o = &self.outputs;
+        let take = |at: usize| -> [f64; M] { std::array::from_fn(|i| o[at + i]) };
+        let matrix = |at: usize| -> [[f64; M]; M] { std::array::from_fn(|i| take(at + i * M)) };
+        let numbers = |v: &[liectl_dsl::sym::Number]| -> [f64; M] { std::array::from_fn(|i| v[i].to_f64()) };
+        let limits: [Limits<f64>; M] = std::array::from_fn(|i| self.limits[i]);
+        let mut states = InternalStates::<f64, M>::default();
+        for (i, s) in self.state.iter().enumerate() {
+            states.integral[i] = s.integral;
+            states.twisting[i] = s.twisting;
+        }
+        let min_rcond = self.ir.controller.min_rcond.to_f64();
+        let (out, sigma) = match &self.ir.finish {
+            Finish::Fl { integral } => {
+                let integral = integral.as_ref().map(|c0| (&mut states.integral, numbers(c0)));
+                let out = control::finish_fl_mimo(
+                    take(0),
+                    &matrix(M),
+                    take(M + M * M),
+                    integral,
+                    min_rcond,
+                    dt,
+                    limits,
+                );
+                (out, [0.0; M])
+            }
+            Finish::Sta { a, w, integral } => {
+                let sigma = take(0);
+                let twisting = TwistingAll {
+                    a: numbers(a),
+                    w: numbers(w),
+                    nu: &mut states.twisting,
+                    integral: integral.as_ref().map(|alpha0| (&mut states.integral, numbers(alpha0))),
+                };
+                let out = control::finish_sta_mimo(
+                    sigma,
+                    take(M),
+                    &matrix(2 * M),
+                    take(2 * M + M * M),
+                    twisting,
+                    min_rcond,
+                    dt,
+                    limits,
+                );
+                (out, sigma)
+            }
+            Finish::Pid { .. } => unreachable!("synthesis refuses `pid` with several outputs"),
+        };
+        for (i, s) in self.state.iter_mut().enumerate() {
+            s.integral = states.integral[i];
+            s.twisting = states.twisting[i];
+        }
+        self.telemetry.copy_from_slice(&control::telemetry_all(sigma, &states, &out));
+        self.rcond = out.rcond;
+        u[..M].copy_from_slice(&out.value);
+        out.status
     }
 }
 
@@ -193,12 +310,14 @@ impl crate::sim::SimController for Interpreted {
 pub struct Generated<C, const N: usize, const M: usize, const R: usize> {
     pub name: String,
     pub controller: C,
-    log: [(&'static str, f64); 4],
+    log: Vec<(&'static str, f64)>,
 }
 
 impl<C, const N: usize, const M: usize, const R: usize> Generated<C, N, M, R> {
     pub fn new(name: &str, controller: C) -> Self {
-        Generated { name: name.to_string(), controller, log: log_entries(Telemetry::default()) }
+        let mut log = Vec::new();
+        log_into(&mut log, &[Telemetry::default()], 0.0);
+        Generated { name: name.to_string(), controller, log }
     }
 }
 
@@ -220,7 +339,7 @@ impl<C: liectl_runtime::Controller<f64, N, M, R>, const N: usize, const M: usize
         };
         let out = self.controller.step(x, reference, dt);
         u.copy_from_slice(&out);
-        self.log = log_entries(self.controller.telemetry());
+        log_into(&mut self.log, &[self.controller.telemetry()], 0.0);
         self.controller.status()
     }
 
@@ -229,7 +348,32 @@ impl<C: liectl_runtime::Controller<f64, N, M, R>, const N: usize, const M: usize
     }
 }
 
-/// The telemetry as the simulator logs it.
-fn log_entries(t: Telemetry<f64>) -> [(&'static str, f64); 4] {
-    [("sigma", t.sigma), ("integral", t.integral), ("twisting", t.twisting), ("unsaturated", t.unsaturated)]
+/// The telemetry as the simulator logs it, written over `log` (which keeps its capacity,
+/// so a step does not allocate): one output's as `sigma`, `integral`, `twisting`,
+/// `unsaturated`; several outputs' with their index (`sigma0`, `sigma1`, ...) and `rcond`.
+fn log_into(log: &mut Vec<(&'static str, f64)>, t: &[Telemetry<f64>], rcond: f64) {
+    log.clear();
+    if let [t] = t {
+        log.extend([
+            ("sigma", t.sigma),
+            ("integral", t.integral),
+            ("twisting", t.twisting),
+            ("unsaturated", t.unsaturated),
+        ]);
+        return;
+    }
+    for (names, t) in CHANNEL_LOG_NAMES.iter().zip(t) {
+        log.extend([(names[0], t.sigma), (names[1], t.integral), (names[2], t.twisting), (names[3], t.unsaturated)]);
+    }
+    log.push(("rcond", rcond));
 }
+
+/// The log's names of each output's telemetry (up to [`MAX_OUTPUTS`]).
+const CHANNEL_LOG_NAMES: [[&str; 4]; MAX_OUTPUTS] = [
+    ["sigma0", "integral0", "twisting0", "unsaturated0"],
+    ["sigma1", "integral1", "twisting1", "unsaturated1"],
+    ["sigma2", "integral2", "twisting2", "unsaturated2"],
+    ["sigma3", "integral3", "twisting3", "unsaturated3"],
+    ["sigma4", "integral4", "twisting4", "unsaturated4"],
+    ["sigma5", "integral5", "twisting5", "unsaturated5"],
+];

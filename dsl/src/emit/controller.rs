@@ -19,7 +19,11 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     for (k, &s) in ir.reference_symbols.iter().enumerate() {
         scope.symbols.insert(s, quote!(reference[#k]));
     }
-    scope.symbols.insert(ir.integral_symbol, quote!(self.state.integral));
+    let m = model.outputs.len();
+    let mimo = m > 1;
+    for (i, &s) in ir.integral_symbols.iter().enumerate() {
+        scope.symbols.insert(s, if mimo { quote!(self.state.integral[#i]) } else { quote!(self.state.integral) });
+    }
     // Parameter-only work is done once, in `new` and `set_params`, not at every step.
     let params: std::collections::HashSet<_> = model.params.iter().map(|p| p.symbol).collect();
     let invariant = c.program.invariant_instructions(|s| params.contains(&s));
@@ -48,7 +52,7 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     if mode == Mode::Emit {
         if let Some(first) = variant.iter().position(|v| *v) {
             step_comments
-                .insert(first, format!("{}: {}", what_it_computes(&c.finish), super::operations(step_operations)));
+                .insert(first, format!("{}: {}", what_it_computes(&c.finish, mimo), super::operations(step_operations)));
         }
         if let Some(first) = invariant.iter().position(|v| *v) {
             derive_comments
@@ -70,53 +74,104 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     let body = program::statements(exprs, &c.program, &scope, &step_comments, &variant);
     let derive_body = program::statements(exprs, &c.program, &scope, &derive_comments, &invariant);
     let o: Vec<TokenStream> = c.program.outputs.iter().map(|&x| scope.operand(exprs, x)).collect();
-    let (finish, sigma) = match &c.finish {
-        Finish::Fl { integral } => {
-            let (num, dec, e0) = (&o[0], &o[1], &o[2]);
-            let integral = match integral {
-                Some(c0) => {
-                    let c0 = constant(*c0);
-                    quote!(::core::option::Option::Some((&mut self.state.integral, #c0)))
-                }
-                None => quote!(::core::option::Option::None),
-            };
-            (quote!(::liectl_runtime::control::finish_fl(#num, #dec, #e0, #integral, dt, limits)), quote!(T::ZERO))
-        }
-        Finish::Sta { a, w, integral } => {
-            let (sigma, num, dec, e0) = (&o[0], &o[1], &o[2], &o[3]);
-            let (a, w) = (constant(*a), constant(*w));
-            let integral = match integral {
-                Some(alpha0) => {
-                    let alpha0 = constant(*alpha0);
-                    quote!(::core::option::Option::Some((&mut self.state.integral, #alpha0)))
-                }
-                None => quote!(::core::option::Option::None),
-            };
-            (
-                quote! {
-                    ::liectl_runtime::control::finish_sta(
-                        sigma, #num, #dec, #e0,
-                        ::liectl_runtime::control::Twisting { a: #a, w: #w, nu: &mut self.state.twisting, integral: #integral },
-                        dt, limits,
-                    )
-                },
-                sigma.clone(),
-            )
-        }
-        Finish::Pid { ki } => {
-            let (base_term, e) = (&o[0], &o[1]);
-            let ki = constant(*ki);
-            (
-                quote!(::liectl_runtime::control::finish_pid(#base_term, #e, &mut self.state.integral, #ki, dt, limits)),
-                quote!(T::ZERO),
-            )
-        }
-    };
+    let (finish, sigma) = if mimo { finish_mimo(c, &o, m) } else { finish_siso(c, &o) };
     let state_bind = {
         let locals: Vec<_> = model.states.iter().map(|s| names::local(&s.name)).collect();
         quote!(let [#(#locals),*] = *x;)
     };
     let docs = controller_docs(compiled, c);
+    let state_ty = if mimo {
+        quote!(::liectl_runtime::control::InternalStates<T, OUTPUTS>)
+    } else {
+        quote!(::liectl_runtime::control::InternalState<T>)
+    };
+    let telemetry_ty =
+        if mimo { quote!([::liectl_runtime::Telemetry<T>; OUTPUTS]) } else { quote!(::liectl_runtime::Telemetry<T>) };
+    let telemetry_default = if mimo {
+        quote!([::core::default::Default::default(); OUTPUTS])
+    } else {
+        quote!(::core::default::Default::default())
+    };
+    let (fields, init, reset, methods, limits, fault, end, trait_telemetry) = if mimo {
+        (
+            quote! {
+                /// The last step's reciprocal condition number of A(x).
+                rcond: T,
+            },
+            quote!(rcond: T::ZERO,),
+            quote!(self.rcond = T::ZERO;),
+            quote! {
+                /// The first output's part of [`Self::telemetries`].
+                pub fn telemetry(&self) -> ::liectl_runtime::Telemetry<T> {
+                    self.telemetry[0]
+                }
+
+                /// The last step's sliding variable, integral states and unsaturated input of
+                /// each output (output i's with input i's).
+                pub fn telemetries(&self) -> [::liectl_runtime::Telemetry<T>; OUTPUTS] {
+                    self.telemetry
+                }
+
+                /// The last step's reciprocal condition number of the decoupling matrix A(x)
+                /// in the 1-norm (0 if it could not be inverted); the step is `SINGULAR` below
+                /// `min_rcond`.
+                pub fn rcond(&self) -> T {
+                    self.rcond
+                }
+            },
+            quote!(let limits: [::liectl_runtime::Limits<T>; INPUTS] = ::core::array::from_fn(limits::<T>);),
+            quote! {
+                let out = ::liectl_runtime::control::fault_all(limits, ::liectl_runtime::Status::NON_FINITE);
+                self.status = out.status;
+                self.rcond = out.rcond;
+                for (t, &u) in self.telemetry.iter_mut().zip(&out.unsaturated) {
+                    t.unsaturated = u;
+                }
+                return out.value;
+            },
+            quote! {
+                let sigma: [T; OUTPUTS] = #sigma;
+                let out = #finish;
+                self.status = out.status;
+                self.rcond = out.rcond;
+                self.telemetry = ::liectl_runtime::control::telemetry_all(sigma, &self.state, &out);
+                out.value
+            },
+            quote!(self.telemetry[0]),
+        )
+    } else {
+        (
+            quote!(),
+            quote!(),
+            quote!(),
+            quote! {
+                /// The last step's sliding variable, integral states and unsaturated input.
+                pub fn telemetry(&self) -> ::liectl_runtime::Telemetry<T> {
+                    self.telemetry
+                }
+            },
+            quote!(let limits = limits::<T>(0);),
+            quote! {
+                let out = ::liectl_runtime::control::fault(limits, ::liectl_runtime::Status::NON_FINITE);
+                self.status = out.status;
+                self.telemetry.unsaturated = out.unsaturated;
+                return [out.value];
+            },
+            quote! {
+                let sigma: T = #sigma;
+                let out = #finish;
+                self.status = out.status;
+                self.telemetry = ::liectl_runtime::Telemetry {
+                    sigma,
+                    integral: self.state.integral,
+                    twisting: self.state.twisting,
+                    unsaturated: out.unsaturated,
+                };
+                [out.value]
+            },
+            quote!(self.telemetry),
+        )
+    };
     quote! {
         #(#[doc = #docs])*
         #[derive(Clone, Debug)]
@@ -124,9 +179,10 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
             params: Params<T>,
             /// Quantities of the parameters alone, computed when they are set.
             derived: [T; #derived_len],
-            state: ::liectl_runtime::control::InternalState<T>,
+            state: #state_ty,
             status: ::liectl_runtime::Status,
-            telemetry: ::liectl_runtime::Telemetry<T>,
+            telemetry: #telemetry_ty,
+            #fields
         }
 
         impl<T: ::liectl_runtime::Real> #ty<T> {
@@ -136,7 +192,8 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
                     params,
                     state: ::core::default::Default::default(),
                     status: ::liectl_runtime::Status::empty(),
-                    telemetry: ::core::default::Default::default(),
+                    telemetry: #telemetry_default,
+                    #init
                 }
             }
 
@@ -158,7 +215,8 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
             pub fn reset(&mut self) {
                 self.state = ::core::default::Default::default();
                 self.status = ::liectl_runtime::Status::empty();
-                self.telemetry = ::core::default::Default::default();
+                self.telemetry = #telemetry_default;
+                #reset
             }
 
             /// The last step's flags.
@@ -166,37 +224,22 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
                 self.status
             }
 
-            /// The last step's sliding variable, integral states and unsaturated input.
-            pub fn telemetry(&self) -> ::liectl_runtime::Telemetry<T> {
-                self.telemetry
-            }
+            #methods
 
             /// One control sample (see the type's documentation for the law).
             pub fn step(&mut self, x: &[T; STATES], reference: &[T; REF_LEN], dt: T) -> [T; INPUTS] {
-                let limits = limits::<T>(0);
+                #limits
                 if !(::liectl_runtime::control::all_finite(x)
                     && ::liectl_runtime::control::all_finite(reference)
                     && dt.is_finite())
                 {
-                    let out = ::liectl_runtime::control::fault(limits, ::liectl_runtime::Status::NON_FINITE);
-                    self.status = out.status;
-                    self.telemetry.unsaturated = out.unsaturated;
-                    return [out.value];
+                    #fault
                 }
                 let p = &self.params;
                 let [#(#derived),*] = self.derived;
                 #state_bind
                 #body
-                let sigma: T = #sigma;
-                let out = #finish;
-                self.status = out.status;
-                self.telemetry = ::liectl_runtime::Telemetry {
-                    sigma,
-                    integral: self.state.integral,
-                    twisting: self.state.twisting,
-                    unsaturated: out.unsaturated,
-                };
-                [out.value]
+                #end
             }
         }
 
@@ -211,44 +254,174 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
                 self.status
             }
             fn telemetry(&self) -> ::liectl_runtime::Telemetry<T> {
-                self.telemetry
+                #trait_telemetry
             }
         }
     }
 }
 
-fn what_it_computes(finish: &Finish) -> &'static str {
-    match finish {
-        Finish::Fl { .. } => "v - L_f^r h, L_g L_f^(r-1) h and e_0",
-        Finish::Sta { .. } => "the sliding variable, the equivalent control, L_g L_f^(r-1) h and e_0",
-        Finish::Pid { .. } => "-k_p e - k_d e' and e",
+/// The end of a one-output step: `finish_fl`, `finish_sta` or `finish_pid`, and σ.
+fn finish_siso(c: &ControllerIr, o: &[TokenStream]) -> (TokenStream, TokenStream) {
+    let option = |state: TokenStream, gain: Option<&Vec<crate::sym::Number>>| match gain {
+        Some(g) => {
+            let g = constant(g[0]);
+            quote!(::core::option::Option::Some((&mut self.state.#state, #g)))
+        }
+        None => quote!(::core::option::Option::None),
+    };
+    match &c.finish {
+        Finish::Fl { integral } => {
+            let (num, dec, e0) = (&o[0], &o[1], &o[2]);
+            let integral = option(quote!(integral), integral.as_ref());
+            (quote!(::liectl_runtime::control::finish_fl(#num, #dec, #e0, #integral, dt, limits)), quote!(T::ZERO))
+        }
+        Finish::Sta { a, w, integral } => {
+            let (sigma, num, dec, e0) = (&o[0], &o[1], &o[2], &o[3]);
+            let (a, w) = (constant(a[0]), constant(w[0]));
+            let integral = option(quote!(integral), integral.as_ref());
+            (
+                quote! {
+                    ::liectl_runtime::control::finish_sta(
+                        sigma, #num, #dec, #e0,
+                        ::liectl_runtime::control::Twisting { a: #a, w: #w, nu: &mut self.state.twisting, integral: #integral },
+                        dt, limits,
+                    )
+                },
+                sigma.clone(),
+            )
+        }
+        Finish::Pid { ki } => {
+            let (base_term, e) = (&o[0], &o[1]);
+            let ki = constant(*ki);
+            (
+                quote!(::liectl_runtime::control::finish_pid(#base_term, #e, &mut self.state.integral, #ki, dt, limits)),
+                quote!(T::ZERO),
+            )
+        }
+    }
+}
+
+/// The end of an m-output step: `finish_fl_mimo` or `finish_sta_mimo` on the program's
+/// outputs (see [`Finish`] for their layout), and σ per output.
+fn finish_mimo(c: &ControllerIr, o: &[TokenStream], m: usize) -> (TokenStream, TokenStream) {
+    let array = |items: &[TokenStream]| quote!([#(#items),*]);
+    let constants = |v: &[crate::sym::Number]| {
+        let items: Vec<TokenStream> = v.iter().map(|&n| constant(n)).collect();
+        quote!([#(#items),*])
+    };
+    let matrix = |flat: &[TokenStream]| {
+        let rows: Vec<TokenStream> = flat.chunks(m).map(array).collect();
+        quote!(&[#(#rows),*])
+    };
+    let integral = |gains: Option<&Vec<crate::sym::Number>>| match gains {
+        Some(g) => {
+            let g = constants(g);
+            quote!(::core::option::Option::Some((&mut self.state.integral, #g)))
+        }
+        None => quote!(::core::option::Option::None),
+    };
+    let min_rcond = constant(c.controller.min_rcond);
+    let zeros = (0..m).map(|_| quote!(T::ZERO)).collect::<Vec<_>>();
+    match &c.finish {
+        Finish::Fl { integral: gains } => {
+            let (num, dec, e0) = (array(&o[..m]), matrix(&o[m..m + m * m]), array(&o[m + m * m..]));
+            let integral = integral(gains.as_ref());
+            (
+                quote! {
+                    ::liectl_runtime::control::finish_fl_mimo(#num, #dec, #e0, #integral, #min_rcond, dt, limits)
+                },
+                array(&zeros),
+            )
+        }
+        Finish::Sta { a, w, integral: gains } => {
+            let sigma = array(&o[..m]);
+            let (num, dec, e0) = (array(&o[m..2 * m]), matrix(&o[2 * m..2 * m + m * m]), array(&o[2 * m + m * m..]));
+            let (a, w) = (constants(a), constants(w));
+            let integral = integral(gains.as_ref());
+            (
+                quote! {
+                    ::liectl_runtime::control::finish_sta_mimo(
+                        sigma, #num, #dec, #e0,
+                        ::liectl_runtime::control::TwistingAll { a: #a, w: #w, nu: &mut self.state.twisting, integral: #integral },
+                        #min_rcond, dt, limits,
+                    )
+                },
+                sigma,
+            )
+        }
+        Finish::Pid { .. } => unreachable!("synthesis refuses `pid` with several outputs"),
+    }
+}
+
+fn what_it_computes(finish: &Finish, mimo: bool) -> &'static str {
+    match (finish, mimo) {
+        (Finish::Fl { .. }, false) => "v - L_f^r h, L_g L_f^(r-1) h and e_0",
+        (Finish::Sta { .. }, false) => "the sliding variable, the equivalent control, L_g L_f^(r-1) h and e_0",
+        (Finish::Fl { .. }, true) => "v_i - L_f^(r_i) h_i, the decoupling matrix A(x) and e_0 of each output",
+        (Finish::Sta { .. }, true) => {
+            "the sliding variables, the equivalent controls, the decoupling matrix A(x) and e_0 of each output"
+        }
+        (Finish::Pid { .. }, _) => "-k_p e - k_d e' and e",
     }
 }
 
 /// The doc lines of a controller type: its block, its law, its gains.
 fn controller_docs(compiled: &Compiled, c: &ControllerIr) -> Vec<String> {
-    let out = &compiled.analyzed.analysis.outputs[0];
-    let r = out.relative_degree;
+    let outputs = &compiled.analyzed.analysis.outputs;
+    let mimo = outputs.len() > 1;
+    let r = outputs[0].relative_degree;
     let mut lines =
         vec![format!(" `{}`", c.controller.source.split_whitespace().collect::<Vec<_>>().join(" ")), String::new()];
+    // The polynomials, one per output: ` with the gains of p(s) = ...` or, MIMO,
+    // ` p_y1(s) = ...`.
+    let polys = |what: &str, polys: &[crate::synth::poly::Poly]| -> Vec<String> {
+        if !mimo {
+            return vec![format!(" with the {what} p(s) = {}.", polys[0].display())];
+        }
+        outputs.iter().zip(polys).map(|(o, p)| format!(" p_{}(s) = {}", o.name, p.display())).collect()
+    };
     let law = match &c.controller.law {
-        Law::Fl { integral: false, poly } => vec![
-            format!(
+        Law::Fl { integral, poly } if mimo => {
+            let mut v = vec![
+                " u = A(x)^-1 (v - b(x)),  A[i][j] = L_uj L_f^(r_i - 1) y_i,  b_i = L_f^(r_i) y_i,".to_string(),
+                if *integral {
+                    " v_i = y_i*^(r_i) - k_i ∫e_i - sum_k k_k e_i^(k),  e_i^(k) = L_f^k y_i - y_i*^(k), with".into()
+                } else {
+                    " v_i = y_i*^(r_i) - sum_k k_k e_i^(k),  e_i^(k) = L_f^k y_i - y_i*^(k), with the gains of".into()
+                },
+            ];
+            v.extend(polys("gains of", poly));
+            v
+        }
+        Law::Fl { integral: false, poly } => {
+            let mut v = vec![format!(
                 " u = (v - L_f^{r} h) / (L_g L_f^{} h),  v = y*^({r}) - sum_k k_k e_k,  e_k = L_f^k h - y*^(k)",
                 r - 1
-            ),
-            format!(" with the gains of p(s) = {}.", poly.display()),
-        ],
-        Law::Fl { integral: true, poly } => vec![
-            format!(" u = (v - L_f^{r} h) / (L_g L_f^{} h),  v = y*^({r}) - k_i ∫e_0 - sum_k k_k e_k", r - 1),
-            format!(" with the gains of p(s) = {}.", poly.display()),
-        ],
+            )];
+            v.extend(polys("gains of", poly));
+            v
+        }
+        Law::Fl { integral: true, poly } => {
+            let mut v =
+                vec![format!(" u = (v - L_f^{r} h) / (L_g L_f^{} h),  v = y*^({r}) - k_i ∫e_0 - sum_k k_k e_k", r - 1)];
+            v.extend(polys("gains of", poly));
+            v
+        }
         Law::Sta { integral, surface, equivalent, .. } => {
             let q = if *integral { "∫e_0" } else { "e_0" };
-            let mut v = vec![
-                format!(" σ = p(d/dt) {q} with p(s) = {};", surface.display()),
-                format!(" u = (u_eq - a sqrt|σ| sign σ + ν) / (L_g L_f^{} h),  ν' = -W sign σ", r - 1),
-            ];
+            let mut v = if mimo {
+                let mut v = vec![format!(" σ_i = p_i(d/dt) {q} of each output, with")];
+                v.extend(polys("", surface));
+                v.push(
+                    " u = A(x)^-1 (u_eq,i - a_i sqrt|σ_i| sign σ_i + ν_i)_i,  ν_i' = -W_i sign σ_i".to_string(),
+                );
+                v
+            } else {
+                vec![
+                    format!(" σ = p(d/dt) {q} with p(s) = {};", surface[0].display()),
+                    format!(" u = (u_eq - a sqrt|σ| sign σ + ν) / (L_g L_f^{} h),  ν' = -W sign σ", r - 1),
+                ]
+            };
             v.push(if *equivalent {
                 " where u_eq cancels L_f^r h, y*^(r) and the surface's own terms (`equivalent = true`).".into()
             } else {
@@ -264,8 +437,17 @@ fn controller_docs(compiled: &Compiled, c: &ControllerIr) -> Vec<String> {
     lines.push(String::new());
     lines.push(format!(" Gains: {}.", super::gains_text(&c.gains)));
     lines.push(" Declared input limits saturate u; the integral states stop winding up while saturated.".into());
-    lines.push(
-        " A non-finite input or a zero decoupling term gives the safe output (0 within the limits) and a flag.".into(),
-    );
+    if mimo {
+        lines.push(format!(
+            " A non-finite input, or A(x) singular or with a reciprocal condition number below {}, gives the safe",
+            crate::sym::format_number(c.controller.min_rcond)
+        ));
+        lines.push(" output (0 within the limits) on every input and a flag.".into());
+    } else {
+        lines.push(
+            " A non-finite input or a zero decoupling term gives the safe output (0 within the limits) and a flag."
+                .into(),
+        );
+    }
     lines
 }

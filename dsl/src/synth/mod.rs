@@ -9,6 +9,13 @@
 //!   equivalent control (default: the paper's literal law (13), without it).
 //! - `pid` on one measured variable: `on`, `kp`, `ki`, `kd`.
 //!
+//! With m inputs and m outputs (MIMO), `fl` and `sta` are the same laws per output i,
+//! decoupled by the matrix A(x) (`A[i][j]` = L_uj L_f^(r_i - 1) h_i): u = A(x)^-1 (v - b(x)).
+//! A setting may be given per output, named by it (`poly.y1`, `poles.y2`, `surface.y1`,
+//! `W.y2`, `a.y2`, `delta.y1`, ...); a plain key (`poly`, `W`) is shared by every output
+//! that has no key of its own. `min_rcond` (default 1e-9) is the smallest reciprocal
+//! condition number of A(x) the step accepts: below it the step is `SINGULAR`.
+//!
 //! Every error points at the key (or value) it is about.
 
 pub mod poly;
@@ -29,17 +36,27 @@ pub struct Controller {
     pub name: String,
     pub type_name: String,
     pub law: Law,
+    /// The smallest reciprocal condition number of the decoupling matrix a MIMO step
+    /// accepts (`min_rcond`, default [`DEFAULT_MIN_RCOND`]).
+    pub min_rcond: Number,
     /// The block as written, for the generated docs.
     pub source: String,
     pub span: Span,
 }
 
+/// The default `min_rcond`: 1e-9, where a solve in f64 keeps about 7 digits (f32 code
+/// wants a larger one, such as 1e-4).
+pub const DEFAULT_MIN_RCOND: &str = "1e-9";
+
+/// A law; the per-output parts (polynomials, gains) have one entry per output, in
+/// `output` order.
 #[derive(Clone, Debug)]
 pub enum Law {
-    /// Feedback linearization. `poly` has degree r (r + 1 with `integral`).
-    Fl { integral: bool, poly: Poly },
-    /// Super-twisting on the surface `surface(d/dt)` applied to e (to ∫e with `integral`).
-    Sta { integral: bool, surface: Poly, w: Number, a: Number, equivalent: bool },
+    /// Feedback linearization. `poly[i]` has degree r_i (r_i + 1 with `integral`).
+    Fl { integral: bool, poly: Vec<Poly> },
+    /// Super-twisting on the surface `surface[i](d/dt)` applied to e_i (to ∫e_i with
+    /// `integral`), with gains `w[i]` and `a[i]`.
+    Sta { integral: bool, surface: Vec<Poly>, w: Vec<Number>, a: Vec<Number>, equivalent: bool },
     /// PID on the expression `on` (a state or a `let`), tracking the first output's y*.
     Pid { on: ExprId, on_name: String, rate: ExprId, kp: Number, ki: Number, kd: Number },
 }
@@ -47,8 +64,9 @@ pub enum Law {
 impl Law {
     /// The law's gains by name: `k0, k1, ...` (`k_i` first with an integral) from a
     /// polynomial's lower coefficients, `alpha...` from a surface's, then `a` and `W`; or
-    /// `kp`, `ki`, `kd`.
-    pub fn gains(&self) -> Vec<(String, Number)> {
+    /// `kp`, `ki`, `kd`. With several outputs each name is prefixed by its output's
+    /// (`y1.k0`, `y2.W`), output by output.
+    pub fn gains(&self, outputs: &[&str]) -> Vec<(String, Number)> {
         let lower = |p: &Poly, integral: bool, prefix: &str| -> Vec<(String, Number)> {
             p.coefficients[..p.coefficients.len().saturating_sub(1)]
                 .iter()
@@ -63,14 +81,27 @@ impl Law {
                 })
                 .collect()
         };
-        match self {
-            Law::Fl { integral, poly } => lower(poly, *integral, "k"),
-            Law::Sta { integral, surface, w, a, .. } => {
-                let mut gains = lower(surface, *integral, "alpha");
-                gains.push(("a".into(), *a));
-                gains.push(("W".into(), *w));
-                gains
+        let named = |i: usize, gains: Vec<(String, Number)>| -> Vec<(String, Number)> {
+            if outputs.len() <= 1 {
+                return gains;
             }
+            let output = outputs.get(i).copied().unwrap_or("?");
+            gains.into_iter().map(|(n, v)| (format!("{output}.{n}"), v)).collect()
+        };
+        match self {
+            Law::Fl { integral, poly } => {
+                poly.iter().enumerate().flat_map(|(i, p)| named(i, lower(p, *integral, "k"))).collect()
+            }
+            Law::Sta { integral, surface, w, a, .. } => surface
+                .iter()
+                .enumerate()
+                .flat_map(|(i, s)| {
+                    let mut gains = lower(s, *integral, "alpha");
+                    gains.push(("a".into(), a[i]));
+                    gains.push(("W".into(), w[i]));
+                    named(i, gains)
+                })
+                .collect(),
             Law::Pid { kp, ki, kd, .. } => vec![("kp".into(), *kp), ("ki".into(), *ki), ("kd".into(), *kd)],
         }
     }
@@ -83,9 +114,12 @@ impl Law {
     }
 }
 
-const FL_KEYS: &[&str] = &["poly", "poles", "integral"];
-const STA_KEYS: &[&str] = &["surface", "poles", "integral", "W", "a", "equivalent", "delta", "kappa1", "kappa2"];
+const FL_KEYS: &[&str] = &["poly", "poles", "integral", "min_rcond"];
+const STA_KEYS: &[&str] =
+    &["surface", "poles", "integral", "W", "a", "equivalent", "delta", "kappa1", "kappa2", "min_rcond"];
 const PID_KEYS: &[&str] = &["on", "kp", "ki", "kd"];
+/// The settings that may be given per output (`poly.y1`); the others are the block's.
+const PER_OUTPUT_KEYS: &[&str] = &["poly", "poles", "surface", "W", "a", "delta", "kappa1", "kappa2"];
 
 /// Synthesizes every controller block of a checked, analysed model.
 pub fn controllers(
@@ -119,59 +153,92 @@ fn controller(
         _ => return None, // reported by the checks
     };
     let before = diags.errors().count();
-    // error: unknown setting `gain` for a `fl` controller
-    for entry in &block.entries {
-        let key = entry.key_name();
-        if !keys.contains(&key.as_str()) {
-            let mut d = Diagnostic::error(format!("unknown setting `{key}` for a `{kind}` controller"))
-                .at(entry.key_span(), format!("`{kind}` takes {}", quoted(keys)));
-            if let Some(near) = nearest(&key, keys.iter().copied()) {
-                d = d.help(format!("did you mean `{near}`?"));
-            }
-            diags.push(d);
-        }
-    }
-    if model.inputs.len() != 1 || model.outputs.len() != 1 {
+    check_keys(model, block, kind, keys, diags);
+    let m = model.outputs.len();
+    // error: `fl` needs as many inputs as outputs; `m` has 2 inputs and 1 output
+    if model.inputs.len() != m {
         diags.push(
             Diagnostic::error(format!(
-                "controller synthesis handles one input and one output; `{}` has {} and {}",
+                "`{kind}` needs as many inputs as outputs; `{}` has {} and {}",
                 model.name,
-                model.inputs.len(),
-                model.outputs.len()
+                plural(model.inputs.len(), "input"),
+                plural(m, "output")
             ))
-            .at(block.name.span, "this controller"),
+            .at(block.name.span, "this controller")
+            .note("exact input-output linearization inverts the square decoupling matrix A(x)"),
         );
         return None;
     }
-    let r = analysis.relative_degree[0];
-    let settings = Settings { entries: &block.entries, block, kind };
+    // error: `pid` handles one input and one output; `m` has 2 and 2
+    if kind == "pid" && m != 1 {
+        diags.push(
+            Diagnostic::error(format!(
+                "`pid` handles one input and one output; `{}` has {} and {}",
+                model.name,
+                plural(model.inputs.len(), "input"),
+                plural(m, "output")
+            ))
+            .at(block.name.span, "this controller")
+            .help("use `fl` or `sta`, which decouple the outputs"),
+        );
+        return None;
+    }
+    if m > 1 && analysis.determinant.is_none() {
+        // error: decoupling matrices beyond 3x3 are not formed
+        diags.push(
+            Diagnostic::error(format!("`{kind}` with {m} outputs: the analysis forms the decoupling matrix up to 3x3"))
+                .at(block.name.span, "this controller"),
+        );
+        return None;
+    }
+    let output_names: Vec<String> = model.outputs.iter().map(|o| o.name.clone()).collect();
+    let settings = Settings { entries: &block.entries, block, kind, channel: None };
+    let min_rcond = settings.min_rcond(model, m, diags);
+    // Each output's settings: its own keys (`poly.y1`) before the shared ones (`poly`).
+    let channel = |i: usize| Settings { channel: (m > 1).then(|| output_names[i].as_str()), ..settings };
+    let degree_of = |i: usize| analysis.relative_degree[i];
+    let r_name = |i: usize| if m == 1 { "r".to_string() } else { format!("r_{} of `{}`", i + 1, output_names[i]) };
     let law = match kind {
         "fl" => {
             let integral = settings.bool("integral", diags).unwrap_or(false);
-            let degree = if integral { r + 1 } else { r };
-            let why = if integral {
-                format!("r + 1 = {degree} (the relative degree, plus the integral)")
-            } else {
-                format!("r = {degree}, the relative degree")
-            };
-            let poly = settings.polynomial(model, "poly", degree, &why, diags)?;
-            Law::Fl { integral, poly }
+            let mut polys = Vec::new();
+            for i in 0..m {
+                let r = degree_of(i);
+                let degree = if integral { r + 1 } else { r };
+                let why = if integral {
+                    format!("{} + 1 = {degree} (the relative degree, plus the integral)", r_name(i))
+                } else {
+                    format!("{} = {degree}, the relative degree", r_name(i))
+                };
+                polys.push(channel(i).polynomial(model, "poly", degree, &why, diags));
+            }
+            Law::Fl { integral, poly: polys.into_iter().collect::<Option<Vec<_>>>()? }
         }
         "sta" => {
             let integral = settings.bool("integral", diags).unwrap_or(false);
-            let degree = if integral { r } else { r - 1 };
-            let why = if integral {
-                format!("r = {degree}, the relative degree (the surface includes ∫e)")
-            } else {
-                format!("r - 1 = {degree}")
-            };
-            let surface = settings.polynomial(model, "surface", degree, &why, diags);
-            let (w, a) = if settings.entry("delta").is_some() {
-                settings.proposition_1(model, diags)?
-            } else {
-                (settings.positive_number(model, "W", diags), settings.positive_number(model, "a", diags))
-            };
             let equivalent = settings.bool("equivalent", diags).unwrap_or(false);
+            let (mut surfaces, mut ws, mut aas) = (Vec::new(), Vec::new(), Vec::new());
+            for i in 0..m {
+                let settings = channel(i);
+                let r = degree_of(i);
+                let degree = if integral { r } else { r - 1 };
+                let why = if integral {
+                    format!("{} = {degree}, the relative degree (the surface includes ∫e)", r_name(i))
+                } else {
+                    format!("{} - 1 = {degree}", r_name(i))
+                };
+                surfaces.push(settings.polynomial(model, "surface", degree, &why, diags));
+                let (w, a) = if settings.entry("delta").is_some() {
+                    settings.proposition_1(model, diags).unwrap_or((None, None))
+                } else {
+                    (settings.positive_number(model, "W", diags), settings.positive_number(model, "a", diags))
+                };
+                ws.push(w);
+                aas.push(a);
+            }
+            let surface: Option<Vec<Poly>> = surfaces.into_iter().collect();
+            let w: Option<Vec<Number>> = ws.into_iter().collect();
+            let a: Option<Vec<Number>> = aas.into_iter().collect();
             Law::Sta { integral, surface: surface?, w: w?, a: a?, equivalent }
         }
         _ => {
@@ -210,28 +277,74 @@ fn controller(
         name: block.name.name.clone(),
         type_name: upper_camel(&block.name.name),
         law,
+        min_rcond: min_rcond?,
         source: file_text.get(block.span.range()).unwrap_or("").to_string(),
         span: block.span,
     })
 }
 
+/// A block's settings as one output's law reads them.
+#[derive(Clone, Copy)]
 struct Settings<'a> {
     entries: &'a [Entry],
     block: &'a model::Controller,
     kind: &'a str,
+    /// The output whose own keys (`poly.y1`) come before the shared ones; `None` for a
+    /// one-output model, or for the block's own settings.
+    channel: Option<&'a str>,
 }
 
 impl Settings<'_> {
+    /// `key.OUTPUT` for this output, else the shared `key`.
     fn entry(&self, key: &str) -> Option<&Entry> {
+        self.own(key).or_else(|| self.exact(key))
+    }
+
+    /// `key.OUTPUT` for this output only.
+    fn own(&self, key: &str) -> Option<&Entry> {
+        let channel = self.channel?;
+        self.entries.iter().find(|e| e.key.len() == 2 && e.key[0].name == key && e.key[1].name == channel)
+    }
+
+    fn exact(&self, key: &str) -> Option<&Entry> {
         self.entries.iter().find(|e| e.key_name() == key)
     }
 
+    // error: the `fl` controller `fl` needs `poly.y2`
     fn missing(&self, key: &str, what: &str, diags: &mut Diagnostics) {
+        let (name, also) = match self.channel {
+            Some(c) => (format!("{key}.{c}"), format!(" (or `{key} = ...` for every output)")),
+            None => (key.to_string(), String::new()),
+        };
         diags.push(
-            Diagnostic::error(format!("the `{}` controller `{}` needs `{key}`", self.kind, self.block.name.name))
-                .at(self.block.name.span, format!("no `{key}` in this block"))
-                .help(format!("add `{key} = ...`: {what}")),
+            Diagnostic::error(format!("the `{}` controller `{}` needs `{name}`", self.kind, self.block.name.name))
+                .at(self.block.name.span, format!("no `{name}` in this block"))
+                .help(format!("add `{name} = ...`{also}: {what}")),
         );
+    }
+
+    // error: `min_rcond` must be in (0, 1)
+    fn min_rcond(&self, model: &Model, outputs: usize, diags: &mut Diagnostics) -> Option<Number> {
+        let default = Number::parse(DEFAULT_MIN_RCOND).expect("a number");
+        let Some(entry) = self.exact("min_rcond") else { return Some(default) };
+        if outputs == 1 {
+            diags.push(
+                Diagnostic::error("`min_rcond` is for a decoupling matrix, and this model has one output")
+                    .at(entry.key_span(), "no matrix to condition")
+                    .note("a one-output step divides by L_g L_f^(r-1) h and is `SINGULAR` only where it is 0"),
+            );
+            return None;
+        }
+        let v = self.number(model, "min_rcond", diags)?;
+        if v.is_negative() || v.is_zero() || v.cmp_value(Number::ONE).is_ge() {
+            diags.push(
+                Diagnostic::error(format!("`min_rcond` must be in (0, 1), found {}", crate::sym::format_number(v)))
+                    .at(entry.value.span(), "a reciprocal condition number is between 0 (singular) and 1")
+                    .help(format!("the default is {DEFAULT_MIN_RCOND}")),
+            );
+            return None;
+        }
+        Some(v)
     }
 
     fn bool(&self, key: &str, diags: &mut Diagnostics) -> Option<bool> {
@@ -250,6 +363,7 @@ impl Settings<'_> {
 
     fn number(&self, model: &Model, key: &str, diags: &mut Diagnostics) -> Option<Number> {
         let entry = self.entry(key)?;
+        let key = entry.key_name();
         let Value::Expr(e) = &entry.value else {
             diags.push(Diagnostic::error(format!("`{key}` is a number")).at(entry.value.span(), "expected a number"));
             return None;
@@ -279,6 +393,7 @@ impl Settings<'_> {
             return None;
         };
         let v = self.number(model, key, diags)?;
+        let key = entry.key_name();
         if v.is_negative() || v.is_zero() {
             diags.push(
                 Diagnostic::error(format!("`{key}` must be positive, found {}", crate::sym::format_number(v)))
@@ -372,10 +487,15 @@ impl Settings<'_> {
 
     // error: `poly` must have degree 4 (r = 4, the relative degree), found 2
     fn polynomial(&self, model: &Model, key: &str, degree: usize, why: &str, diags: &mut Diagnostics) -> Option<Poly> {
-        let (poly, span, source) = match (self.entry(key), self.entry("poles")) {
-            (Some(_), Some(p)) => {
+        // This output's own keys, if it has any, else the shared ones.
+        let (given, poles) = match (self.own(key), self.own("poles")) {
+            (None, None) => (self.exact(key), self.exact("poles")),
+            own => own,
+        };
+        let (poly, span, source) = match (given, poles) {
+            (Some(e), Some(p)) => {
                 diags.push(
-                    Diagnostic::error(format!("give either `{key}` or `poles`, not both"))
+                    Diagnostic::error(format!("give either `{}` or `{}`, not both", e.key_name(), p.key_name()))
                         .at(p.key_span(), "a second way to give the polynomial"),
                 );
                 return None;
@@ -385,6 +505,7 @@ impl Settings<'_> {
                 return None;
             }
             (Some(entry), None) => {
+                let key = entry.key_name();
                 let Value::Expr(e) = &entry.value else {
                     diags.push(
                         Diagnostic::error(format!("`{key}` is a polynomial in `s`"))
@@ -412,9 +533,10 @@ impl Settings<'_> {
                 }
             }
             (None, Some(entry)) => {
+                let key = entry.key_name();
                 let Value::List(items, span) = &entry.value else {
                     diags.push(
-                        Diagnostic::error("`poles` is a list").at(entry.value.span(), "expected `[p1, p2, ...]`"),
+                        Diagnostic::error(format!("`{key}` is a list")).at(entry.value.span(), "expected `[p1, p2, ...]`"),
                     );
                     return None;
                 };
@@ -432,7 +554,7 @@ impl Settings<'_> {
                     }
                 }
                 match poly::from_poles(&poles) {
-                    Ok(p) => (p, *span, "poles"),
+                    Ok(p) => (p, *span, key),
                     Err(i) => {
                         diags.push(
                             Diagnostic::error("complex poles come in conjugate pairs")
@@ -519,6 +641,52 @@ enum StateOrLet {
 
 fn const_value(model: &Model, name: &str) -> Option<Number> {
     model.consts.iter().find(|c| c.name == name).map(|c| c.value)
+}
+
+/// Every key of a block is one the kind takes, alone or (for [`PER_OUTPUT_KEYS`]) with
+/// one of the model's outputs after a dot.
+// error: unknown setting `gain` for a `fl` controller
+// error: unknown output `y3` in `poly.y3`
+// error: `integral` is a setting of the whole controller, not of one output
+fn check_keys(model: &Model, block: &model::Controller, kind: &str, keys: &[&str], diags: &mut Diagnostics) {
+    for entry in &block.entries {
+        let key = entry.key_name();
+        let base = entry.key[0].name.as_str();
+        if !keys.contains(&base) || entry.key.len() > 2 {
+            let mut d = Diagnostic::error(format!("unknown setting `{key}` for a `{kind}` controller"))
+                .at(entry.key_span(), format!("`{kind}` takes {}", quoted(keys)));
+            if let Some(near) = nearest(base, keys.iter().copied()) {
+                d = d.help(format!("did you mean `{near}`?"));
+            }
+            diags.push(d);
+            continue;
+        }
+        let Some(output) = entry.key.get(1) else { continue };
+        if !PER_OUTPUT_KEYS.contains(&base) {
+            diags.push(
+                Diagnostic::error(format!("`{base}` is a setting of the whole controller, not of one output"))
+                    .at(entry.key_span(), "no per-output form")
+                    .help(format!("write `{base} = ...`")),
+            );
+        } else if !model.outputs.iter().any(|o| o.name == output.name) {
+            let names = model.outputs.iter().map(|o| o.name.as_str());
+            let mut d = Diagnostic::error(format!("unknown output `{}` in `{key}`", output.name))
+                .at(output.span, format!("not an output of `{}`", model.name));
+            d = match nearest(&output.name, names.clone()) {
+                Some(near) => d.help(format!("did you mean `{near}`?")),
+                None => d.help(format!(
+                    "its outputs are {}",
+                    names.map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+                )),
+            };
+            diags.push(d);
+        }
+    }
+}
+
+/// `1 output`, `2 inputs`.
+fn plural(n: usize, what: &str) -> String {
+    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
 }
 
 fn quoted(keys: &[&str]) -> String {
