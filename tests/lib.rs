@@ -1,5 +1,8 @@
 //! Cross-crate tests of liectl: `model!`-generated code against the `dsl` interpreter,
 //! allocation counts, and the command line. The models are compiled here once, for all
-//! the tests in `tests/*.rs`.
+//! the tests in `tests/*.rs`: the paper's arm (one input and output), Spong's two-link arm
+//! (two, the MIMO stress case), and two masses whose decoupling matrix turns singular.
 
 liectl_runtime::model!("../examples/flexible_joint.lie");
+liectl_runtime::model!("../examples/two_link_flexible_arm.lie");
+liectl_runtime::model!("models/two_masses.lie");

@@ -1,12 +1,14 @@
 //! The time of one `step` of each generated controller of the paper model, and as the
 //! baseline a feedback-linearizing law for the same model written by hand from the
-//! derivation in `dsl/tests/paper.rs` (the paper's compact form of L_f^4 h).
+//! derivation in `dsl/tests/paper.rs` (the paper's compact form of L_f^4 h); and the MIMO
+//! steps of Spong's two-link arm (u = A(x)^-1 (v - b(x)), 8 states, relative degree (4, 4)).
 //!
 //! `cargo bench -p liectl-tests --bench steps`
 
 use divan::black_box;
 use liectl_runtime::Controller;
 use liectl_tests::flexible_joint as fj;
+use liectl_tests::two_link_flexible_arm as arm;
 
 fn main() {
     divan::main();
@@ -106,4 +108,36 @@ fn hand_written_fl(bencher: divan::Bencher) {
     let generated = fj::Fl::new(fj::Params::default()).step(&x, &r, 1e-3)[0];
     assert!((c.step(&x, &r) - generated).abs() < 1e-9 * generated.abs().max(1.0), "{} {generated}", c.step(&x, &r));
     bencher.bench_local(|| c.step(black_box(&x), black_box(&r)));
+}
+
+/// A state of the two-link arm mid-move (links swinging, springs wound) and a reference
+/// near it.
+fn two_link_inputs() -> ([f64; 8], [f64; 10]) {
+    let x = [0.3, 0.8, -0.2, -0.6, 0.5, 0.9, -0.15, -0.7];
+    let p = arm::Params::<f64>::default();
+    let lie = arm::lie(&p, &x);
+    let r = std::array::from_fn(|k| lie.lf[k] + 1e-3 * (k as f64 + 1.0));
+    (x, r)
+}
+
+fn bench_two_link<C: Controller<f64, 8, 2, 10>>(bencher: divan::Bencher, mut c: C) {
+    let (x, r) = two_link_inputs();
+    c.step(&x, &r, 1e-3);
+    assert!(c.status().is_empty(), "{}", c.status());
+    bencher.bench_local(|| c.step(black_box(&x), black_box(&r), black_box(1e-3)));
+}
+
+#[divan::bench]
+fn two_link_fl(bencher: divan::Bencher) {
+    bench_two_link(bencher, arm::Fl::new(arm::Params::default()));
+}
+
+#[divan::bench]
+fn two_link_ifl(bencher: divan::Bencher) {
+    bench_two_link(bencher, arm::Ifl::new(arm::Params::default()));
+}
+
+#[divan::bench]
+fn two_link_sta(bencher: divan::Bencher) {
+    bench_two_link(bencher, arm::Sta::new(arm::Params::default()));
 }

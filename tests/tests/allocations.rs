@@ -1,8 +1,11 @@
 //! Zero heap allocations in every generated step function, counted by a global allocator
-//! over 100,000 steps of each controller.
+//! over 100,000 steps of each controller: the paper's arm and, MIMO, Spong's two-link arm
+//! (A(x) inverted at every step) and the two masses (with steps at a singular A(x)).
 
 use liectl_runtime::Controller;
 use liectl_tests::flexible_joint as fj;
+use liectl_tests::two_link_flexible_arm as arm;
+use liectl_tests::two_masses as masses;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -55,6 +58,47 @@ fn run<C: Controller<f64, 4, 1, 5>>(mut c: C) -> usize {
     after - before
 }
 
+/// 100,000 steps of a two-input controller along a moving reference, resetting now and
+/// then; `x` follows the inputs a little so the law sees changing states (and, for the two
+/// masses, x1 crosses the singular line x1 = 1).
+fn run_mimo<C: Controller<f64, N, 2, R>, const N: usize, const R: usize>(mut c: C) -> usize {
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let mut x = [0.0; N];
+    let mut sum = 0.0;
+    let mut flagged = 0;
+    for k in 0..100_000 {
+        let t = k as f64 * 1e-3;
+        let reference: [f64; R] = std::array::from_fn(|i| 0.3 * (t + i as f64).sin());
+        let u = c.step(&x, &reference, 1e-3);
+        sum += u[0] + u[1];
+        x[0] = 1.0 + 0.5 * (t * 0.7).sin();
+        x[1] += 1e-5 * u[0];
+        x[2] = 0.2 * (t * 2.0).cos();
+        x[N - 1] += 1e-5 * u[1];
+        flagged += usize::from(!c.status().is_empty());
+        if k % 1000 == 0 {
+            c.reset();
+        }
+    }
+    let telemetry = c.telemetry();
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert!(sum.is_finite() && telemetry.unsaturated.is_finite() && flagged < 100_000);
+    after - before
+}
+
+/// Called from [`no_step_allocates`]: the counter is global, so the counted runs must not
+/// overlap another test's allocations.
+fn no_mimo_step_allocates() {
+    let p = arm::Params::<f64>::default();
+    assert_eq!(run_mimo(arm::Fl::new(p)), 0, "two-link fl");
+    assert_eq!(run_mimo(arm::Ifl::new(p)), 0, "two-link ifl");
+    assert_eq!(run_mimo(arm::Sta::new(p)), 0, "two-link sta");
+    let p = masses::Params::<f64>::default();
+    assert_eq!(run_mimo(masses::Fl::new(p)), 0, "two masses fl");
+    assert_eq!(run_mimo(masses::Ifl::new(p)), 0, "two masses ifl");
+    assert_eq!(run_mimo(masses::Sta::new(p)), 0, "two masses sta");
+}
+
 #[test]
 fn no_step_allocates() {
     let p = fj::Params::<f64>::default();
@@ -63,6 +107,7 @@ fn no_step_allocates() {
     assert_eq!(run(fj::Sm::new(p)), 0, "sm");
     assert_eq!(run(fj::Ism::new(p)), 0, "ism");
     assert_eq!(run(fj::Pid::new(p)), 0, "pid");
+    no_mimo_step_allocates();
     // The counter counts: a Vec allocates.
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let v = std::hint::black_box(vec![1u8; 10]);

@@ -119,7 +119,7 @@ impl Program {
                 Op::Div(a, b) => get(temps, a) / get(temps, b),
                 Op::Neg(a) => -get(temps, a),
                 Op::Sqrt(a) => get(temps, a).sqrt(),
-                Op::Powf(a, b) => get(temps, a).powf(get(temps, b)),
+                Op::Powf(a, b) => libm::pow(get(temps, a), get(temps, b)),
                 Op::Call(f, a) => f.eval(get(temps, a)),
             };
             temps.push(v);

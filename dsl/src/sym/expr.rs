@@ -56,17 +56,21 @@ impl Func {
         Func::ALL.into_iter().find(|f| f.name() == name)
     }
 
+    /// The function at `x`, through `libm` as the generated code's `Real` for f64 computes
+    /// it (the platform's `std` functions may differ in the last bit, and a Lie
+    /// derivative's cancellations can make that 1e-11 of a result), so the interpreter
+    /// agrees with the generated code bit for bit.
     pub fn eval(self, x: f64) -> f64 {
         match self {
-            Func::Sin => x.sin(),
-            Func::Cos => x.cos(),
-            Func::Tan => x.tan(),
-            Func::Exp => x.exp(),
-            Func::Ln => x.ln(),
-            Func::Sinh => x.sinh(),
-            Func::Cosh => x.cosh(),
-            Func::Tanh => x.tanh(),
-            Func::Atan => x.atan(),
+            Func::Sin => libm::sin(x),
+            Func::Cos => libm::cos(x),
+            Func::Tan => libm::tan(x),
+            Func::Exp => libm::exp(x),
+            Func::Ln => libm::log(x),
+            Func::Sinh => libm::sinh(x),
+            Func::Cosh => libm::cosh(x),
+            Func::Tanh => libm::tanh(x),
+            Func::Atan => libm::atan(x),
         }
     }
 }

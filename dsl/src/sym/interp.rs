@@ -303,7 +303,7 @@ fn apply(opcode: Opcode, a: f64, b: f64) -> f64 {
             Opcode::Div => a / b,
             Opcode::Neg => -a,
             Opcode::Sqrt => a.sqrt(),
-            Opcode::Powf => a.powf(b),
+            Opcode::Powf => libm::pow(a, b),
             Opcode::Sin => Func::Sin.eval(a),
             Opcode::Cos => Func::Cos.eval(a),
             Opcode::Tan => Func::Tan.eval(a),

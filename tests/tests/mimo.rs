@@ -1,0 +1,210 @@
+//! The `model!`-generated MIMO steps (u = A(x)^-1 (v - b(x))) against the interpreter, to
+//! 1e-12 relative in f64 over runs with the integral and twisting states moving, for
+//! Spong's two-link arm (relative degree (4, 4)) and the two-masses fixture; and the step
+//! near and at a singular decoupling matrix: `SINGULAR`, every input at its safe output.
+
+use liectl_dsl::source::SourceFile;
+use liectl_runtime::{Controller, Status};
+use liectl_targets::interpret::Interpreted;
+use liectl_tests::two_link_flexible_arm as arm;
+use liectl_tests::two_masses as masses;
+
+fn compiled(path: &str) -> liectl_dsl::Compiled {
+    let full = format!("{}/{path}", env!("CARGO_MANIFEST_DIR"));
+    let file = SourceFile::new(path, std::fs::read_to_string(full).unwrap());
+    liectl_dsl::compile(&file, &Default::default()).expect("the model compiles")
+}
+
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+fn close(a: f64, b: f64, rel: f64) -> bool {
+    (a - b).abs() <= rel * a.abs().max(b.abs()).max(1e-300) || a == b
+}
+
+/// Runs `generated` and the interpreted block `name` side by side over `steps` random
+/// states and references (from `sample`), checking every input, the flags, the condition
+/// estimate and each output's telemetry to 1e-12 relative. Returns how many steps were
+/// not flagged.
+fn compare<C, const N: usize, const R: usize>(
+    compiled: &liectl_dsl::Compiled,
+    name: &str,
+    mut generated: C,
+    telemetries: impl Fn(&C) -> [liectl_runtime::Telemetry<f64>; 2],
+    rcond: impl Fn(&C) -> f64,
+    sample: &mut dyn FnMut() -> ([f64; N], [f64; R]),
+    steps: usize,
+) -> usize
+where
+    C: Controller<f64, N, 2, R>,
+{
+    let mut interpreted = Interpreted::new(compiled, name).unwrap();
+    let mut clean = 0;
+    for step in 0..steps {
+        let (x, r) = sample();
+        let mut u = [0.0; 2];
+        let status = interpreted.step(&x, &r, 1e-3, &mut u);
+        let v = generated.step(&x, &r, 1e-3);
+        assert_eq!(status, generated.status(), "{name} step {step}");
+        for i in 0..2 {
+            assert!(close(u[i], v[i], 1e-12), "{name} step {step}: u{i} interpreter {} generated {}", u[i], v[i]);
+        }
+        assert!(close(interpreted.rcond(), rcond(&generated), 1e-12), "{name} step {step}: rcond");
+        for (i, (a, b)) in interpreted.telemetries().iter().zip(telemetries(&generated)).enumerate() {
+            for (what, p, q) in [
+                ("unsaturated", a.unsaturated, b.unsaturated),
+                ("sigma", a.sigma, b.sigma),
+                ("integral", a.integral, b.integral),
+                ("twisting", a.twisting, b.twisting),
+            ] {
+                assert!(close(p, q, 1e-12), "{name} step {step}: output {i} {what} {p} vs {q}");
+            }
+        }
+        clean += usize::from(status.is_empty() || status == Status::SATURATED);
+    }
+    clean
+}
+
+/// A state of the arm within its declared box, and a reference near the state's own
+/// outputs (so that the law's inputs stay in a realistic range and only some saturate).
+fn arm_sample(rng: &mut Rng) -> ([f64; 8], [f64; 10]) {
+    let mut x = [0.0; 8];
+    for (i, v) in x.iter_mut().enumerate() {
+        *v = if i % 2 == 0 { rng.uniform(-3.0, 3.0) } else { rng.uniform(-5.0, 5.0) };
+    }
+    let p = arm::Params::<f64>::default();
+    let lie = arm::lie(&p, &x);
+    let mut r = [0.0; 10];
+    for (k, v) in r.iter_mut().enumerate() {
+        *v = lie.lf[k] + rng.uniform(-1e-2, 1e-2) * 10f64.powi((k % 5) as i32);
+    }
+    (x, r)
+}
+
+#[test]
+fn two_link_generated_steps_match_the_interpreter() {
+    let compiled = compiled("../examples/two_link_flexible_arm.lie");
+    let p = arm::Params::<f64>::default();
+    let mut rng = Rng(0x2_1i64 as u64 ^ 0x9e37_79b9);
+    let mut sample = || arm_sample(&mut rng);
+    let clean = compare(&compiled, "fl", arm::Fl::new(p), arm::Fl::telemetries, arm::Fl::rcond, &mut sample, 2000);
+    // Most steps solve without a flag: the test exercises the law, not only its faults.
+    assert!(clean > 1000, "fl: {clean} clean steps of 2000");
+    compare(&compiled, "ifl", arm::Ifl::new(p), arm::Ifl::telemetries, arm::Ifl::rcond, &mut sample, 2000);
+    compare(&compiled, "sta", arm::Sta::new(p), arm::Sta::telemetries, arm::Sta::rcond, &mut sample, 2000);
+}
+
+#[test]
+fn two_masses_generated_steps_match_the_interpreter() {
+    let compiled = compiled("models/two_masses.lie");
+    let p = masses::Params::<f64>::default();
+    let mut rng = Rng(77);
+    // x1 across the singular line x1 = 1, so some steps are SINGULAR.
+    let mut sample = || {
+        let x = [rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0)];
+        let r = [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), 0.0, rng.uniform(-1.0, 1.0), 0.0, 0.0];
+        (x, r)
+    };
+    let fl = compare(&compiled, "fl", masses::Fl::new(p), masses::Fl::telemetries, masses::Fl::rcond, &mut sample, 2000);
+    assert!(fl > 1000, "{fl}");
+    compare(&compiled, "ifl", masses::Ifl::new(p), masses::Ifl::telemetries, masses::Ifl::rcond, &mut sample, 2000);
+    compare(&compiled, "sta", masses::Sta::new(p), masses::Sta::telemetries, masses::Sta::rcond, &mut sample, 2000);
+}
+
+#[test]
+fn the_two_link_law_decouples_the_outputs() {
+    // u = A^-1 (v - b) makes y_i^(4) = v_i: with the law's u, the plant's fourth
+    // derivatives (L_f^4 y + A u, from the generated `lie`) are the v the gains ask for.
+    let p = arm::Params::<f64>::default();
+    let mut rng = Rng(3);
+    for _ in 0..200 {
+        let (x, r) = arm_sample(&mut rng);
+        let mut c = arm::Fl::new(p);
+        c.step(&x, &r, 1e-3);
+        if !c.status().is_empty() {
+            continue;
+        }
+        let u = [c.telemetries()[0].unsaturated, c.telemetries()[1].unsaturated];
+        let lie = arm::lie(&p, &x);
+        let gains = [[50625.0, 13500.0, 1350.0, 60.0], [160000.0, 32000.0, 2400.0, 80.0]];
+        for i in 0..2 {
+            let y4 = lie.lf[5 * i + 4] + lie.decoupling[i][0] * u[0] + lie.decoupling[i][1] * u[1];
+            let v = r[5 * i + 4] - (0..4).map(|k| gains[i][k] * (lie.lf[5 * i + k] - r[5 * i + k])).sum::<f64>();
+            let scale = lie.lf[5 * i + 4].abs() + v.abs() + 1.0;
+            assert!((y4 - v).abs() < 1e-9 * scale, "y{}'''' = {y4}, v = {v}", i + 1);
+        }
+    }
+    assert_eq!(arm::REF_LEN, 10);
+    assert_eq!(arm::RELATIVE_DEGREE, [4, 4]);
+    assert_eq!(arm::INPUT_LIMITS, [(-10.0, 10.0), (-10.0, 10.0)]);
+}
+
+#[test]
+fn a_near_singular_decoupling_matrix_gives_the_safe_output_and_a_flag() {
+    let p = masses::Params::<f64>::default();
+    let r = [0.5, 0.0, 0.0, 0.2, 0.0, 0.0];
+    // A = [1/m1, 0; 1/m1, x1 - 1]: rcond = |x1 - 1| / (1/m1 + |x1 - 1|) / (m1 + ...) ~ d/2 for
+    // small d = x1 - 1. At d = 1e-3 it is solved; at 1e-9 (below min_rcond = 1e-6) and at 0
+    // it is SINGULAR: u1 at its safe output 1 (0 clamped into [1, 5]), u2 at 0.
+    let mut c = masses::Fl::new(p);
+    c.step(&[1.0 + 1e-3, 0.0, 0.0, 0.0], &r, 1e-3);
+    assert!(!c.status().contains(Status::SINGULAR), "{}", c.status());
+    assert!(c.rcond() > 1e-4 && c.rcond() < 1e-3, "{}", c.rcond());
+    for d in [1e-9, 1e-13, 0.0, -1e-9] {
+        let u = c.step(&[1.0 + d, 0.0, 0.0, 0.0], &r, 1e-3);
+        assert_eq!(u, [1.0, 0.0], "d = {d}");
+        assert_eq!(c.status(), Status::SINGULAR, "d = {d}");
+        assert!(c.rcond() < 1e-6 && c.rcond().is_finite(), "d = {d}: {}", c.rcond());
+    }
+    // The integral and twisting states do not move on a singular step.
+    let mut ifl = masses::Ifl::new(p);
+    ifl.step(&[1.0, 0.0, 0.0, 0.0], &r, 1e-3);
+    assert_eq!(ifl.status(), Status::SINGULAR);
+    assert_eq!(ifl.telemetries().map(|t| t.integral), [0.0, 0.0]);
+    let mut sta = masses::Sta::new(p);
+    sta.step(&[1.0, 0.0, 0.0, 0.0], &r, 1e-3);
+    assert_eq!(sta.status(), Status::SINGULAR);
+    assert_eq!(sta.telemetries().map(|t| t.twisting), [0.0, 0.0]);
+    // NaN in the state: NON_FINITE, the safe outputs.
+    let u = c.step(&[f64::NAN, 0.0, 0.0, 0.0], &r, 1e-3);
+    assert_eq!((u, c.status()), ([1.0, 0.0], Status::NON_FINITE));
+    // The interpreter agrees on the flags.
+    let compiled = compiled("models/two_masses.lie");
+    let mut interpreted = Interpreted::new(&compiled, "fl").unwrap();
+    let mut u = [0.0; 2];
+    assert_eq!(interpreted.step(&[1.0 + 1e-9, 0.0, 0.0, 0.0], &r, 1e-3, &mut u), Status::SINGULAR);
+    assert_eq!(u, [1.0, 0.0]);
+}
+
+#[test]
+fn f32_two_link_steps_agree_with_f64() {
+    let p32 = arm::Params::<f32>::default();
+    let p64 = arm::Params::<f64>::default();
+    let mut rng = Rng(11);
+    let mut worst: f64 = 0.0;
+    for _ in 0..500 {
+        let (x, r) = arm_sample(&mut rng);
+        let mut c64 = arm::Fl::new(p64);
+        let mut c32 = arm::Fl::new(p32);
+        c64.step(&x, &r, 1e-3);
+        c32.step(&x.map(|v| v as f32), &r.map(|v| v as f32), 1e-3);
+        assert_eq!(c64.status().contains(Status::SINGULAR), c32.status().contains(Status::SINGULAR));
+        for i in 0..2 {
+            let (a, b) = (c64.telemetries()[i].unsaturated, c32.telemetries()[i].unsaturated as f64);
+            // The f32 state alone is good to 6e-8 relative, which L_f^4 h and the gains
+            // (1.6e5 on e_0) amplify: relative to the input's size or 1 N m.
+            let rel = (a - b).abs() / a.abs().max(1.0);
+            worst = worst.max(rel);
+            assert!(rel < 1e-3, "{a} vs {b}");
+        }
+    }
+    eprintln!("two-link fl f32 vs f64: worst relative difference {worst:e}");
+}
