@@ -198,10 +198,10 @@ fn lower_controller(
                 }
                 let numerator = b.op(Op::Sub(v, z[r]));
                 labels.extend(lie_labels(model, ch, &z, &row));
-                labels.extend(
-                    errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))),
-                );
-                let what = if m == 1 { "v - L_f^r h".to_string() } else { format!("v_{i} - L_f^{r} {name}", i = ch.index) };
+                labels
+                    .extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))));
+                let what =
+                    if m == 1 { "v - L_f^r h".to_string() } else { format!("v_{i} - L_f^{r} {name}", i = ch.index) };
                 labels.push((numerator, format!("{what}, v = y*^(r) - the gains times the errors")));
                 numerators.push(numerator);
                 rows.extend(row);
@@ -242,7 +242,11 @@ fn lower_controller(
                     let row: Vec<Operand> = ch.out.lg_lf.iter().map(|&e| b.lower(e)).collect();
                     let z0 = b.lower(ch.out.lf[0]);
                     let e0 = b.op(Op::Sub(z0, ch.refs[0]));
-                    let what = if m == 1 { "v - L_f^r h".to_string() } else { format!("v_{} - L_f^{} {}", ch.index, ch.r, ch.name) };
+                    let what = if m == 1 {
+                        "v - L_f^r h".to_string()
+                    } else {
+                        format!("v_{} - L_f^{} {}", ch.index, ch.r, ch.name)
+                    };
                     labels.push((n, format!("{what}, with the gains multiplied into the Lie derivatives")));
                     labels.extend(decoupling_labels(model, ch, &row));
                     labels.push((e0, format!("e_0 = {} - y*", ch.name)));
@@ -253,9 +257,8 @@ fn lower_controller(
                 (b.finish([numerators, rows, e0s].concat()), labels)
             };
             let (program, labels) = cheaper_program(structured, merged, &params);
-            let finish = Finish::Fl {
-                integral: has_integral.then(|| poly.iter().map(|p| p.coefficients[0]).collect()),
-            };
+            let finish =
+                Finish::Fl { integral: has_integral.then(|| poly.iter().map(|p| p.coefficients[0]).collect()) };
             (program, finish, labels)
         }
         Law::Sta { integral: has_integral, surface, w: big_w, a, equivalent } => {
@@ -298,9 +301,8 @@ fn lower_controller(
                     constant(Number::ZERO)
                 };
                 labels.extend(lie_labels(model, ch, &z, &row));
-                labels.extend(
-                    errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))),
-                );
+                labels
+                    .extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))));
                 let of = if m == 1 { String::new() } else { format!(" of {name}") };
                 labels.push((sigma, format!("σ, the sliding variable{of}")));
                 if *equivalent {
@@ -360,9 +362,7 @@ fn decoupling_labels(model: &Model, ch: &Channel, row: &[Operand]) -> Vec<(Opera
     }
     row.iter()
         .enumerate()
-        .map(|(j, &o)| {
-            (o, format!("A[{}][{j}] = L_{} L_f^{} {}", ch.index, model.inputs[j].name, ch.r - 1, ch.name))
-        })
+        .map(|(j, &o)| (o, format!("A[{}][{j}] = L_{} L_f^{} {}", ch.index, model.inputs[j].name, ch.r - 1, ch.name)))
         .collect()
 }
 

@@ -8,7 +8,8 @@
 //!   `f` and `g`, outputs: a [`model::Model`] in the symbolic arena.
 //! - [`sym`]: our own symbolic engine (hash-consed canonical DAG, differentiation,
 //!   printing, CSE into straight-line [`sym::Program`]s).
-//! - [`lie`]: Lie derivatives, relative degree, decoupling matrix, singularities.
+//! - [`lie`]: Lie derivatives, relative degree, decoupling matrix, singularities;
+//!   [`zero_dynamics`]: their stability, linearized at the operating point.
 //! - [`synth`]: each `controller` block checked and turned into a law with exact gains.
 //! - [`ir`]: the straight-line programs of the plant and of each controller's step.
 //! - [`emit`]: those programs as Rust tokens (the only module, with [`macro_entry`],
@@ -29,6 +30,7 @@ pub mod source;
 pub mod sym;
 pub mod syntax;
 pub mod synth;
+pub mod zero_dynamics;
 
 use diag::Diagnostics;
 use source::SourceFile;

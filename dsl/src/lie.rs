@@ -53,6 +53,9 @@ pub struct Analysis {
     pub relative_degree: Vec<usize>,
     /// `n - sum r_i` (0 when full-state linearizable).
     pub zero_dynamics_dimension: usize,
+    /// For a square model with zero dynamics: their linearization at the operating point
+    /// (x = 0) and whether it is stable.
+    pub zero_dynamics: Option<crate::zero_dynamics::ZeroDynamics>,
     pub full_state_linearizable: bool,
     pub singularity: Singularity,
     /// The box searched: per state (lower, upper, where it came from).
@@ -106,7 +109,11 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
         None => Singularity::None,
     };
     report_singularity(model, &decoupling, determinant, &singularity, diags);
-    if total < n && square {
+    let zero_dynamics =
+        (total < n && square).then(|| crate::zero_dynamics::linearized(model, &f, &g, &relative_degree, &values));
+    // warning: the model has zero dynamics of dimension 2 (relative degree 2 of 4 states)
+    //   = note: linearized at x = 0 (V = 0), the zero dynamics have the eigenvalues ...
+    if let Some(zero) = &zero_dynamics {
         diags.push(
             Diagnostic::warning(format!(
                 "the model has zero dynamics of dimension {} (relative degree {} of {} states)",
@@ -115,7 +122,8 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
                 n
             ))
             .at(model.outputs[0].span, "this output does not see the whole state")
-            .note("exact linearization makes the remaining internal dynamics unobservable from the output; they must be stable for tracking to be safe"),
+            .note("exact linearization makes the remaining internal dynamics unobservable from the output; they must be stable for tracking to be safe")
+            .note(zero.describe(model)),
         );
     }
     if total > n {
@@ -142,6 +150,7 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
         determinant,
         relative_degree,
         zero_dynamics_dimension: n.saturating_sub(total),
+        zero_dynamics,
         full_state_linearizable: square && total == n,
         singularity,
         search_box,

@@ -37,8 +37,10 @@ fn from_path(path: &syn::LitStr) -> TokenStream {
     match crate::compile(&file, &Options::default()) {
         Ok(compiled) => {
             let module = emit::module(&compiled, &relative, Mode::Macro, None);
+            let notes = notes(&compiled, path.span());
             quote! {
                 #module
+                #notes
                 const _: &str = ::core::include_str!(#tracked);
             }
         }
@@ -52,7 +54,12 @@ fn inline(input: TokenStream) -> TokenStream {
     let (text, spans) = source_text(&input);
     let file = SourceFile::new("model! input", text);
     match crate::compile(&file, &Options::default()) {
-        Ok(compiled) => emit::module(&compiled, "model! { ... }", Mode::Macro, None),
+        Ok(compiled) => {
+            let module = emit::module(&compiled, "model! { ... }", Mode::Macro, None);
+            let span = spans.first().map_or_else(Span::call_site, |&(_, s)| s);
+            let notes = notes(&compiled, span);
+            quote!(#module #notes)
+        }
         Err(diags) => {
             // Each error at the token its primary label covers, so rustc underlines it.
             let span_at = |offset: usize| {
@@ -127,6 +134,35 @@ fn collect(tokens: TokenStream, out: &mut Vec<(usize, usize, String, Span)>) {
                 out.push((l, c, other.to_string(), other.span()));
             }
         }
+    }
+}
+
+/// What a model that compiles must not pass over in silence, as a warning rustc prints at
+/// `span`: stable Rust has no way for a proc macro to emit a warning, so it is a
+/// deprecated item's note, used there (`#[allow(deprecated)]` on an enclosing module
+/// silences it). Today: the zero dynamics, their dimension and their linearized
+/// stability.
+///
+/// ```text
+/// warning: use of deprecated unit struct `...::ZeroDynamics`: `flexible_joint_collocated` has zero
+///          dynamics of dimension 2: linearized at x = 0 (V = 0), ... not asymptotically stable ...
+/// ```
+fn notes(compiled: &crate::Compiled, span: Span) -> TokenStream {
+    let model = &compiled.analyzed.model;
+    let Some(zero) = &compiled.analyzed.analysis.zero_dynamics else { return TokenStream::new() };
+    let note = format!(
+        "`{}` has zero dynamics of dimension {}, which exact linearization leaves to themselves; {}",
+        model.name,
+        zero.dimension,
+        zero.describe(model)
+    );
+    let use_it = quote::quote_spanned!(span=> let _ = ZeroDynamics;);
+    quote! {
+        const _: () = {
+            #[deprecated(note = #note)]
+            struct ZeroDynamics;
+            #use_it
+        };
     }
 }
 

@@ -5,6 +5,7 @@ mod common;
 
 use liectl_dsl::lie::Singularity;
 use liectl_dsl::source::SourceFile;
+use liectl_dsl::zero_dynamics::{Stability, Verdict};
 
 fn model(input_gain: &str) -> String {
     format!(
@@ -54,4 +55,81 @@ fn more_outputs_than_inputs_is_analysed_with_a_warning() {
     assert_eq!(a.analysis.relative_degree, [2, 1]);
     assert!(!a.analysis.full_state_linearizable);
     assert!(a.diagnostics.warnings().any(|d| d.message.contains("not square")));
+}
+
+/// The eigenvalues of the linearized zero dynamics, or the verdict's Debug form.
+fn zero_dynamics(text: &str) -> (Vec<(f64, f64)>, Stability) {
+    let file = SourceFile::new("zd.lie", text);
+    let a = common::analyzed(&file);
+    let zero = a.analysis.zero_dynamics.expect("zero dynamics");
+    assert_eq!(zero.dimension, a.analysis.zero_dynamics_dimension);
+    let Verdict::Eigenvalues { values, stability } = zero.verdict else { panic!("{:?}", zero.verdict) };
+    // The warning states them.
+    let warning = a.diagnostics.warnings().find(|d| d.message.contains("zero dynamics")).expect("the warning");
+    assert!(warning.notes.iter().any(|n| n.contains("eigenvalues")), "{:?}", warning.notes);
+    (values, stability)
+}
+
+#[test]
+fn zero_dynamics_of_the_collocated_arm_are_an_undamped_pendulum() {
+    // With theta1 held at 0 (so omega1 = omega1' = 0, which takes beta V = -ks/Jb theta2),
+    // der(omega2) = -ks/Ja theta2 - m g0 l/(2 Ja) sin(theta2): linearized, theta2'' =
+    // -(ks + m g0 l/2)/Ja theta2, eigenvalues ±i sqrt((ks + m g0 l/2)/Ja).
+    let text = std::fs::read_to_string(common::examples_dir().join("flexible_joint_collocated.lie")).unwrap();
+    let (values, stability) = zero_dynamics(&text);
+    let (ks, m, g0, l, ja) = (4.0, 0.1633, 9.81, 0.5, 0.0136);
+    let w = ((ks + m * g0 * l / 2.0) / ja as f64).sqrt();
+    assert_eq!(values.len(), 2);
+    for (&(re, im), expected) in values.iter().zip([w, -w]) {
+        assert!(re.abs() < 1e-9 && (im - expected).abs() < 1e-9 * w, "{values:?}, expected ±{w}i");
+    }
+    assert_eq!(stability, Stability::Critical);
+}
+
+#[test]
+fn a_non_minimum_phase_zero_is_found_unstable() {
+    // y/u = (s - 1)/((s + 1)(s + 2)) in controllable form: with y = x2 - x1 held at 0,
+    // x2 = x1 and x1' = x2 = x1: the zero dynamics are x1' = x1, eigenvalue +1.
+    let text = "model nmp\nstate x1, x2\ninput u\nder(x1) = x2\nder(x2) = -2*x1 - 3*x2 + u\noutput y = x2 - x1\n";
+    let (values, stability) = zero_dynamics(text);
+    assert_eq!(values.len(), 1);
+    assert!((values[0].0 - 1.0).abs() < 1e-12 && values[0].1 == 0.0, "{values:?}");
+    assert_eq!(stability, Stability::Unstable);
+    // The same zero with the sign flipped, y = x2 + x1: s + 1, eigenvalue -1, stable, and
+    // a nonlinear term that vanishes at 0 to first order changes nothing.
+    let text = "model mp\nstate x1, x2\ninput u\nder(x1) = x2 + x1^3\nder(x2) = -2*x1 - 3*x2 + u\noutput y = x2 + x1\n";
+    let (values, stability) = zero_dynamics(text);
+    assert!((values[0].0 + 1.0).abs() < 1e-12, "{values:?}");
+    assert_eq!(stability, Stability::AsymptoticallyStable);
+}
+
+#[test]
+fn mimo_zero_dynamics_at_an_operating_point_that_needs_an_input() {
+    // y1 = x1 (relative degree 2), y2 = v2 (1): one internal state, x2. Holding y2 = v2 = 0
+    // leaves x2' = -a x2 + b: the equilibrium has u0 from f + g u0 = 0 (here u1 = k*0,
+    // u2 = ...), and the zero dynamics' eigenvalue is -a = -0.5.
+    let text = "model zd2\nparam k = 3\nparam a = 0.5\nstate x1, v1, x2, v2\ninput u1, u2\n\
+                der(x1) = v1\nder(v1) = -k*(x1 - x2) + u1\nder(x2) = v2 - a*x2\nder(v2) = k*(x1 - x2) - 2 + u2\n\
+                output y1 = x1\noutput y2 = v2\n";
+    let file = SourceFile::new("zd2.lie", text);
+    let a = common::analyzed(&file);
+    assert_eq!(a.analysis.relative_degree, [2, 1]);
+    let zero = a.analysis.zero_dynamics.clone().expect("zero dynamics");
+    // f(0) = [0, 0, 0, -2]: u0 = (0, 2).
+    assert!((zero.input[0]).abs() < 1e-12 && (zero.input[1] - 2.0).abs() < 1e-12, "{:?}", zero.input);
+    let Verdict::Eigenvalues { values, stability } = zero.verdict else { panic!("{:?}", zero.verdict) };
+    assert!(values.len() == 1 && (values[0].0 + 0.5).abs() < 1e-12, "{values:?}");
+    assert_eq!(stability, Stability::AsymptoticallyStable);
+}
+
+#[test]
+fn an_origin_that_is_not_an_equilibrium_gets_no_verdict() {
+    // x1' = 1 at the origin, and the input cannot cancel it.
+    let text = "model ne\nstate x1, x2\ninput u\nder(x1) = 1 + x2\nder(x2) = u\noutput y = x2\n";
+    let file = SourceFile::new("ne.lie", text);
+    let a = common::analyzed(&file);
+    let zero = a.analysis.zero_dynamics.clone().expect("zero dynamics");
+    assert!(matches!(zero.verdict, Verdict::NotAnEquilibrium { residual } if (residual - 1.0).abs() < 1e-12));
+    let warning = a.diagnostics.warnings().find(|d| d.message.contains("zero dynamics")).unwrap();
+    assert!(warning.notes.iter().any(|n| n.contains("not an equilibrium")), "{:?}", warning.notes);
 }

@@ -23,6 +23,9 @@ pub struct Report {
     pub relative_degree: Vec<usize>,
     pub full_state_linearizable: bool,
     pub zero_dynamics_dimension: usize,
+    /// With zero dynamics (square models): their linearization at x = 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub zero_dynamics: Option<ZeroDynamicsEntry>,
     pub lie: Vec<LieEntry>,
     /// `decoupling[i][j]` = L_gj L_f^(r_i - 1) h_i, in `.lie` syntax.
     pub decoupling: Vec<Vec<String>>,
@@ -35,6 +38,22 @@ pub struct Report {
     /// With `--explain`: the state equations, and what a `lagrangian` block derived.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub explain: Option<Explain>,
+}
+
+/// The zero dynamics linearized at the operating point x = 0 (held by `input`).
+#[derive(Debug, Serialize)]
+pub struct ZeroDynamicsEntry {
+    pub dimension: usize,
+    /// The constant input that holds x = 0, one per input.
+    pub input: Vec<f64>,
+    /// The eigenvalues as `[re, im]`, when they could be computed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eigenvalues: Option<Vec<[f64; 2]>>,
+    /// `asymptotically stable`, `critical`, `unstable`, or why there is no verdict
+    /// (`not an equilibrium`, `singular decoupling`, `no convergence`).
+    pub stability: String,
+    /// The sentence `inspect` and the warning print.
+    pub summary: String,
 }
 
 /// The derived equations of motion (`--explain`), in `.lie` syntax.
@@ -246,8 +265,7 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>) ->
                 Law::Pid { .. } => ("pid", None),
             };
             let names: Vec<&str> = model.outputs.iter().map(|o| o.name.as_str()).collect();
-            let mut gains: Vec<(String, f64)> =
-                c.law.gains(&names).into_iter().map(|(n, v)| (n, v.to_f64())).collect();
+            let mut gains: Vec<(String, f64)> = c.law.gains(&names).into_iter().map(|(n, v)| (n, v.to_f64())).collect();
             if let Law::Sta { equivalent, .. } = &c.law {
                 gains.push(("equivalent".into(), if *equivalent { 1.0 } else { 0.0 }));
             }
@@ -273,6 +291,29 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>) ->
         relative_degree: analysis.relative_degree.clone(),
         full_state_linearizable: analysis.full_state_linearizable,
         zero_dynamics_dimension: analysis.zero_dynamics_dimension,
+        zero_dynamics: analysis.zero_dynamics.as_ref().map(|z| {
+            use liectl_dsl::zero_dynamics::{Stability, Verdict};
+            let (eigenvalues, stability) = match &z.verdict {
+                Verdict::Eigenvalues { values, stability } => (
+                    Some(values.iter().map(|&(re, im)| [re, im]).collect()),
+                    match stability {
+                        Stability::AsymptoticallyStable => "asymptotically stable",
+                        Stability::Critical => "critical",
+                        Stability::Unstable => "unstable",
+                    },
+                ),
+                Verdict::NotAnEquilibrium { .. } => (None, "not an equilibrium"),
+                Verdict::SingularDecoupling => (None, "singular decoupling"),
+                Verdict::NoConvergence => (None, "no convergence"),
+            };
+            ZeroDynamicsEntry {
+                dimension: z.dimension,
+                input: z.input.clone(),
+                eigenvalues,
+                stability: stability.into(),
+                summary: z.describe(model),
+            }
+        }),
         lie,
         decoupling: analysis.decoupling.iter().map(|row| row.iter().map(print).collect()).collect(),
         values,
@@ -391,6 +432,10 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
             model.states.len(),
             analysis.zero_dynamics_dimension
         );
+        if let Some(z) = &report.zero_dynamics {
+            let mark = if z.stability == "asymptotically stable" { "" } else { "warning: " };
+            let _ = writeln!(out, "  {mark}{}", z.summary);
+        }
     }
     let _ = writeln!(out, "where the decoupling vanishes: {}", report.singularity);
     let boxed: Vec<String> = model

@@ -243,15 +243,8 @@ impl Interpreted {
         let (out, sigma) = match &self.ir.finish {
             Finish::Fl { integral } => {
                 let integral = integral.as_ref().map(|c0| (&mut states.integral, numbers(c0)));
-                let out = control::finish_fl_mimo(
-                    take(0),
-                    &matrix(M),
-                    take(M + M * M),
-                    integral,
-                    min_rcond,
-                    dt,
-                    limits,
-                );
+                let out =
+                    control::finish_fl_mimo(take(0), &matrix(M), take(M + M * M), integral, min_rcond, dt, limits);
                 (out, [0.0; M])
             }
             Finish::Sta { a, w, integral } => {

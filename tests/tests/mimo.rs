@@ -113,7 +113,8 @@ fn two_masses_generated_steps_match_the_interpreter() {
         let r = [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), 0.0, rng.uniform(-1.0, 1.0), 0.0, 0.0];
         (x, r)
     };
-    let fl = compare(&compiled, "fl", masses::Fl::new(p), masses::Fl::telemetries, masses::Fl::rcond, &mut sample, 2000);
+    let fl =
+        compare(&compiled, "fl", masses::Fl::new(p), masses::Fl::telemetries, masses::Fl::rcond, &mut sample, 2000);
     assert!(fl > 1000, "{fl}");
     compare(&compiled, "ifl", masses::Ifl::new(p), masses::Ifl::telemetries, masses::Ifl::rcond, &mut sample, 2000);
     compare(&compiled, "sta", masses::Sta::new(p), masses::Sta::telemetries, masses::Sta::rcond, &mut sample, 2000);

@@ -51,8 +51,10 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     let mut derive_comments = HashMap::new();
     if mode == Mode::Emit {
         if let Some(first) = variant.iter().position(|v| *v) {
-            step_comments
-                .insert(first, format!("{}: {}", what_it_computes(&c.finish, mimo), super::operations(step_operations)));
+            step_comments.insert(
+                first,
+                format!("{}: {}", what_it_computes(&c.finish, mimo), super::operations(step_operations)),
+            );
         }
         if let Some(first) = invariant.iter().position(|v| *v) {
             derive_comments
@@ -412,9 +414,7 @@ fn controller_docs(compiled: &Compiled, c: &ControllerIr) -> Vec<String> {
             let mut v = if mimo {
                 let mut v = vec![format!(" σ_i = p_i(d/dt) {q} of each output, with")];
                 v.extend(polys("", surface));
-                v.push(
-                    " u = A(x)^-1 (u_eq,i - a_i sqrt|σ_i| sign σ_i + ν_i)_i,  ν_i' = -W_i sign σ_i".to_string(),
-                );
+                v.push(" u = A(x)^-1 (u_eq,i - a_i sqrt|σ_i| sign σ_i + ν_i)_i,  ν_i' = -W_i sign σ_i".to_string());
                 v
             } else {
                 vec![

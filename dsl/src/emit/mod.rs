@@ -82,6 +82,16 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
         })
         .collect();
 
+    // A model without parameters still has `Params<T>`, which then needs `T` somewhere.
+    let (marker_field, marker_init) = if model.params.is_empty() {
+        (
+            quote!(#[doc(hidden)] pub _float: ::core::marker::PhantomData<T>,),
+            quote!(_float: ::core::marker::PhantomData,),
+        )
+    } else {
+        (quote!(), quote!())
+    };
+
     let base = base_scope(compiled);
     let dynamics = function_body(compiled, &ir.dynamics, &base, mode, &[], "x' = f(x) + g(x) u");
     let state_bind = bind_array(model.states.iter().map(|s| s.name.as_str()), quote!(x));
@@ -161,17 +171,18 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
             #[derive(Clone, Copy, Debug, PartialEq)]
             pub struct Params<T> {
                 #( #[doc = #field_docs] pub #fields: T, )*
+                #marker_field
             }
 
             impl ::core::default::Default for Params<f64> {
                 fn default() -> Self {
-                    Params { #( #fields: #defaults64, )* }
+                    Params { #( #fields: #defaults64, )* #marker_init }
                 }
             }
 
             impl ::core::default::Default for Params<f32> {
                 fn default() -> Self {
-                    Params { #( #fields: #defaults32, )* }
+                    Params { #( #fields: #defaults32, )* #marker_init }
                 }
             }
 

@@ -536,7 +536,8 @@ impl Settings<'_> {
                 let key = entry.key_name();
                 let Value::List(items, span) = &entry.value else {
                     diags.push(
-                        Diagnostic::error(format!("`{key}` is a list")).at(entry.value.span(), "expected `[p1, p2, ...]`"),
+                        Diagnostic::error(format!("`{key}` is a list"))
+                            .at(entry.value.span(), "expected `[p1, p2, ...]`"),
                     );
                     return None;
                 };
