@@ -35,7 +35,7 @@ fn parse_only(bencher: divan::Bencher, name: &str) {
 
 /// What `model!` does for a model file, up to handing tokens to rustc: parse, check,
 /// analyse, synthesize, lower, and emit the module.
-#[divan::bench(args = ["flexible_joint"])]
+#[divan::bench(args = ["flexible_joint", "two_link_flexible_arm"], sample_count = 20)]
 fn macro_expansion(bencher: divan::Bencher, name: &str) {
     let file = load(name);
     bencher.bench(|| {

@@ -196,7 +196,8 @@ fn lower_controller(
                         v = b.op(Op::Sub(v, t));
                     }
                 }
-                let numerator = b.op(Op::Sub(v, z[r]));
+                // (L_f^r h may be 0: then v is the numerator.)
+                let numerator = if z[r] == constant(Number::ZERO) { v } else { b.op(Op::Sub(v, z[r])) };
                 labels.extend(lie_labels(model, ch, &z, &row));
                 labels
                     .extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))));

@@ -5,6 +5,7 @@ mod common;
 
 use liectl_dsl::lie::Singularity;
 use liectl_dsl::source::SourceFile;
+use liectl_dsl::sym::{Builder, ExprId, SymbolId};
 use liectl_dsl::zero_dynamics::{Stability, Verdict};
 
 fn model(input_gain: &str) -> String {
@@ -132,4 +133,41 @@ fn an_origin_that_is_not_an_equilibrium_gets_no_verdict() {
     assert!(matches!(zero.verdict, Verdict::NotAnEquilibrium { residual } if (residual - 1.0).abs() < 1e-12));
     let warning = a.diagnostics.warnings().find(|d| d.message.contains("zero dynamics")).unwrap();
     assert!(warning.notes.iter().any(|n| n.contains("not an equilibrium")), "{:?}", warning.notes);
+}
+
+/// Why A(x)^-1 is applied numerically, in the runtime, and not symbolically (its entries
+/// as expressions CSE'd with the rest of the step): for the two-link arm, the symbolic
+/// determinant det A(x) (as the analysis forms it, expanded) costs more per step, on top of
+/// everything the step already computes, than the numerical one (2 products and a
+/// difference of A's values), and the adjugate is the same few operations either way; the
+/// runtime needs A itself for the condition estimate anyway.
+#[test]
+fn the_numerical_inverse_is_cheaper_than_the_symbolic_one_on_the_two_link_arm() {
+    let file = common::load(&common::examples_dir().join("two_link_flexible_arm.lie"));
+    let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
+    let model = &compiled.analyzed.model;
+    let analysis = &compiled.analyzed.analysis;
+    let params: Vec<SymbolId> = model.params.iter().map(|p| p.symbol).collect();
+    let varying: Vec<SymbolId> =
+        (0..model.exprs.symbol_count() as u32).map(SymbolId).filter(|s| !params.contains(s)).collect();
+    // The per-step cost of lowering `roots` together.
+    let per_step = |roots: &[ExprId]| {
+        let mut b = Builder::with_fixed(&model.exprs, varying.clone());
+        let outputs = roots.iter().map(|&r| b.lower(r)).collect();
+        b.finish(outputs).varying_operation_count(|s| params.contains(&s))
+    };
+    let mut step: Vec<ExprId> = analysis.outputs.iter().flat_map(|o| o.lf.iter().copied()).collect();
+    step.extend(analysis.decoupling.iter().flatten());
+    let without = per_step(&step);
+    step.push(analysis.determinant.expect("2x2"));
+    let with_det = per_step(&step);
+    let symbolic_det = with_det - without;
+    let numeric_det = 3;
+    eprintln!(
+        "two-link: L_f^k h and A(x) take {without} operations per step; the symbolic det A adds {symbolic_det}, the numerical one {numeric_det}"
+    );
+    assert!(symbolic_det > numeric_det, "{symbolic_det}");
+    // And the controller's program is the one with A's entries as outputs, not A^-1's.
+    let fl = compiled.ir.controllers.iter().find(|c| c.controller.name == "fl").unwrap();
+    assert_eq!(fl.program.outputs.len(), 2 + 4 + 2);
 }
