@@ -211,31 +211,48 @@ fn lower_controller(
             let structured = (b.finish([numerators, rows, e0s].concat()), labels);
             // The same law with the gains multiplied into the Lie derivatives, expanded
             // and factored: with numeric parameters the linear terms merge, which can
-            // beat the structured form. The cheaper per step is kept.
+            // beat the structured form. The cheaper per step is kept. It is not tried
+            // when the expanded sums already have more terms than the structured program
+            // has operations: factoring would have to win back more than it costs to try
+            // (the two-link arm: 4023 terms against 1764 operations, and factoring them
+            // took 0.5 s, most of `model!`'s time, for 6256 operations).
+            let budget = structured.0.operation_count();
+            let mut expanded = Vec::new();
+            for ch in &channels {
+                let ex = &mut model.exprs;
+                let (r, out, coefficients) = (ch.r, ch.out, &poly[ch.index].coefficients);
+                let refs_e: Vec<ExprId> = ch.reference.iter().map(|&s| ex.sym(s)).collect();
+                let mut terms = vec![refs_e[r], ex.neg(out.lf[r])];
+                if *has_integral {
+                    let (c0, w) = (ex.num(coefficients[0]), ex.sym(ch.integral));
+                    let t = ex.mul2(c0, w);
+                    terms.push(ex.neg(t));
+                }
+                for k in 0..r {
+                    let ck = ex.num(coefficients[k + shift]);
+                    let e = ex.sub(out.lf[k], refs_e[k]);
+                    let t = ex.mul2(ck, e);
+                    terms.push(ex.neg(t));
+                }
+                let sum = ex.add(&terms);
+                expanded.push(ex.expand(sum));
+            }
+            let terms: usize = expanded
+                .iter()
+                .map(|&e| match model.exprs.node(e) {
+                    crate::sym::Node::Add(ts) => ts.len(),
+                    _ => 1,
+                })
+                .sum();
+            if terms > budget {
+                let finish =
+                    Finish::Fl { integral: has_integral.then(|| poly.iter().map(|p| p.coefficients[0]).collect()) };
+                let (program, labels) = structured;
+                return ControllerIr { controller: c.clone(), program, finish, gains, labels };
+            }
             let merged = {
                 let ex = &mut model.exprs;
-                let roots: Vec<ExprId> = channels
-                    .iter()
-                    .map(|ch| {
-                        let (r, out, coefficients) = (ch.r, ch.out, &poly[ch.index].coefficients);
-                        let refs_e: Vec<ExprId> = ch.reference.iter().map(|&s| ex.sym(s)).collect();
-                        let mut terms = vec![refs_e[r], ex.neg(out.lf[r])];
-                        if *has_integral {
-                            let (c0, w) = (ex.num(coefficients[0]), ex.sym(ch.integral));
-                            let t = ex.mul2(c0, w);
-                            terms.push(ex.neg(t));
-                        }
-                        for k in 0..r {
-                            let ck = ex.num(coefficients[k + shift]);
-                            let e = ex.sub(out.lf[k], refs_e[k]);
-                            let t = ex.mul2(ck, e);
-                            terms.push(ex.neg(t));
-                        }
-                        let sum = ex.add(&terms);
-                        let expanded = ex.expand(sum);
-                        ex.factor(expanded)
-                    })
-                    .collect();
+                let roots: Vec<ExprId> = expanded.iter().map(|&e| ex.factor(e)).collect();
                 let mut b = Builder::with_fixed(&model.exprs, varying_symbols(model));
                 let (mut numerators, mut rows, mut e0s, mut labels) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
                 for (ch, &root) in channels.iter().zip(&roots) {

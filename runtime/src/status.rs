@@ -33,7 +33,9 @@ impl Status {
     /// bounds).
     pub const SATURATED: Status = Status(1 << 0);
     /// The decoupling term `L_g L_f^(r-1) h` was too close to zero to divide
-    /// by; the last safe output was kept.
+    /// by, or (MIMO) the decoupling matrix A(x) could not be inverted or its
+    /// reciprocal condition number was below the controller's `min_rcond`;
+    /// the safe output was given.
     pub const SINGULAR: Status = Status(1 << 1);
     /// A non-finite input or output (NaN, ±inf, or a `dt` that would make
     /// one) was replaced by a safe value.
