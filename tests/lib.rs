@@ -1,8 +1,10 @@
 //! Cross-crate tests of liectl: `model!`-generated code against the `dsl` interpreter,
 //! allocation counts, and the command line. The models are compiled here once, for all
 //! the tests in `tests/*.rs`: the paper's arm (one input and output), Spong's two-link arm
-//! (two, the MIMO stress case), and two masses whose decoupling matrix turns singular.
+//! (two, the MIMO stress case), two masses whose decoupling matrix turns singular, and four
+//! channels with a 4x4 one.
 
 liectl_runtime::model!("../examples/flexible_joint.lie");
 liectl_runtime::model!("../examples/two_link_flexible_arm.lie");
 liectl_runtime::model!("models/two_masses.lie");
+liectl_runtime::model!("models/four_channels.lie");

@@ -125,7 +125,7 @@ pub fn linearized(
         Err(_) => return undecided(Verdict::NoConvergence),
     };
     let residual = (&f0 + &b * &u0).amax();
-    if !(residual <= 1e-9 * (1.0 + f0.amax())) {
+    if residual.is_nan() || residual > 1e-9 * (1.0 + f0.amax()) {
         return undecided(Verdict::NotAnEquilibrium { residual });
     }
     let input: Vec<f64> = u0.iter().copied().collect();

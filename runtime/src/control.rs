@@ -314,7 +314,7 @@ pub fn solve_and_saturate<T: Real, const M: usize>(
     let Some(inverse) = crate::decoupling::invert(decoupling) else {
         return (fault_all(limits, Status::SINGULAR), none);
     };
-    if !(inverse.rcond >= min_rcond) {
+    if inverse.rcond.is_nan() || inverse.rcond < min_rcond {
         let mut out = fault_all(limits, Status::SINGULAR);
         out.rcond = inverse.rcond;
         return (out, none);
@@ -404,9 +404,12 @@ pub struct TwistingAll<'a, T, const M: usize> {
     pub integral: Option<(&'a mut [T; M], [T; M])>,
 }
 
-/// The end of a MIMO super-twisting step: u = A(x)^-1 (numerator - a_i sqrt|σ_i| sign σ_i
-/// + ν_i)_i, with `numerator` the equivalent control's (0 for the literal law (13)); then
-/// every ν_i and ∫e_i advance by forward Euler, with anti-windup.
+/// The end of a MIMO super-twisting step: u = A(x)^-1 w with
+/// w_i = numerator_i - a_i sqrt|σ_i| sign σ_i + ν_i, `numerator` the equivalent control's
+/// (0 for the literal law (13)); then every ν_i and ∫e_i advance by forward Euler, with
+/// anti-windup.
+// The twisting gains and states are one argument; the rest are the law's own inputs.
+#[allow(clippy::too_many_arguments)]
 pub fn finish_sta_mimo<T: Real, const M: usize>(
     sigma: [T; M],
     numerator: [T; M],

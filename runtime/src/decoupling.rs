@@ -111,6 +111,8 @@ pub fn closed_form<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<[[T; M]; 
 /// let inv = lu_inverse(&[[0.0, 1.0], [1.0, 0.0]]).unwrap();
 /// assert_eq!(inv, [[0.0, 1.0], [1.0, 0.0]]);
 /// ```
+// Index loops, as the recurrences are written (rows i and k of `lu` both take part).
+#[allow(clippy::needless_range_loop)]
 pub fn lu_inverse<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<[[T; M]; M]> {
     let mut lu = *a;
     let mut perm = [0usize; M];

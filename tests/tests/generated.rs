@@ -2,26 +2,15 @@
 //! f64, over whole runs with the integral and twisting states moving), f32 against f64
 //! (to 1e-4 at realistic states), and the plant and Lie functions against the analysis.
 
-use liectl_dsl::source::SourceFile;
+mod common;
+
+use common::{Rng, close};
 use liectl_runtime::{Controller, Real};
 use liectl_targets::interpret::Interpreted;
 use liectl_tests::flexible_joint as fj;
 
 fn compiled() -> liectl_dsl::Compiled {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/flexible_joint.lie");
-    let file = SourceFile::new("examples/flexible_joint.lie", std::fs::read_to_string(path).unwrap());
-    liectl_dsl::compile(&file, &Default::default()).expect("the paper model compiles")
-}
-
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
-    }
+    common::compiled("../examples/flexible_joint.lie")
 }
 
 /// A random realistic state and reference (angles within a turn, rates within 20 rad/s).
@@ -35,10 +24,6 @@ fn sample(rng: &mut Rng) -> ([f64; 4], [f64; 5]) {
         rng.uniform(-3000.0, 3000.0),
     ];
     (x, r)
-}
-
-fn close(a: f64, b: f64, rel: f64) -> bool {
-    (a - b).abs() <= rel * a.abs().max(b.abs()).max(1e-300) || a == b
 }
 
 fn generated(name: &str) -> Box<dyn Controller<f64, 4, 1, 5>> {

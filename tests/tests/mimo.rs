@@ -3,58 +3,40 @@
 //! Spong's two-link arm (relative degree (4, 4)) and the two-masses fixture; and the step
 //! near and at a singular decoupling matrix: `SINGULAR`, every input at its safe output.
 
-use liectl_dsl::source::SourceFile;
+mod common;
+
+use common::{Rng, close, compiled};
 use liectl_runtime::{Controller, Status};
 use liectl_targets::interpret::Interpreted;
+use liectl_tests::four_channels as four;
 use liectl_tests::two_link_flexible_arm as arm;
 use liectl_tests::two_masses as masses;
-
-fn compiled(path: &str) -> liectl_dsl::Compiled {
-    let full = format!("{}/{path}", env!("CARGO_MANIFEST_DIR"));
-    let file = SourceFile::new(path, std::fs::read_to_string(full).unwrap());
-    liectl_dsl::compile(&file, &Default::default()).expect("the model compiles")
-}
-
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
-    }
-}
-
-fn close(a: f64, b: f64, rel: f64) -> bool {
-    (a - b).abs() <= rel * a.abs().max(b.abs()).max(1e-300) || a == b
-}
 
 /// Runs `generated` and the interpreted block `name` side by side over `steps` random
 /// states and references (from `sample`), checking every input, the flags, the condition
 /// estimate and each output's telemetry to 1e-12 relative. Returns how many steps were
 /// not flagged.
-fn compare<C, const N: usize, const R: usize>(
+fn compare<C, const N: usize, const M: usize, const R: usize>(
     compiled: &liectl_dsl::Compiled,
     name: &str,
     mut generated: C,
-    telemetries: impl Fn(&C) -> [liectl_runtime::Telemetry<f64>; 2],
+    telemetries: impl Fn(&C) -> [liectl_runtime::Telemetry<f64>; M],
     rcond: impl Fn(&C) -> f64,
     sample: &mut dyn FnMut() -> ([f64; N], [f64; R]),
     steps: usize,
 ) -> usize
 where
-    C: Controller<f64, N, 2, R>,
+    C: Controller<f64, N, M, R>,
 {
     let mut interpreted = Interpreted::new(compiled, name).unwrap();
     let mut clean = 0;
     for step in 0..steps {
         let (x, r) = sample();
-        let mut u = [0.0; 2];
+        let mut u = [0.0; M];
         let status = interpreted.step(&x, &r, 1e-3, &mut u);
         let v = generated.step(&x, &r, 1e-3);
         assert_eq!(status, generated.status(), "{name} step {step}");
-        for i in 0..2 {
+        for i in 0..M {
             assert!(close(u[i], v[i], 1e-12), "{name} step {step}: u{i} interpreter {} generated {}", u[i], v[i]);
         }
         assert!(close(interpreted.rcond(), rcond(&generated), 1e-12), "{name} step {step}: rcond");
@@ -118,6 +100,33 @@ fn two_masses_generated_steps_match_the_interpreter() {
     assert!(fl > 1000, "{fl}");
     compare(&compiled, "ifl", masses::Ifl::new(p), masses::Ifl::telemetries, masses::Ifl::rcond, &mut sample, 2000);
     compare(&compiled, "sta", masses::Sta::new(p), masses::Sta::telemetries, masses::Sta::rcond, &mut sample, 2000);
+}
+
+#[test]
+fn four_channel_steps_match_the_interpreter_through_the_lu() {
+    // A 4x4 decoupling matrix: the runtime's LU with partial pivoting, not the closed form.
+    let compiled = compiled("models/four_channels.lie");
+    let p = four::Params::<f64>::default();
+    let mut rng = Rng(4);
+    let mut sample = || {
+        let x: [f64; 4] = std::array::from_fn(|_| rng.uniform(-2.0, 2.0));
+        let r: [f64; 8] = std::array::from_fn(|_| rng.uniform(-1.0, 1.0));
+        (x, r)
+    };
+    let clean = compare(&compiled, "fl", four::Fl::new(p), four::Fl::telemetries, four::Fl::rcond, &mut sample, 2000);
+    assert!(clean > 1000, "{clean}");
+    compare(&compiled, "sta", four::Sta::new(p), four::Sta::telemetries, four::Sta::rcond, &mut sample, 2000);
+    // u = A^-1 (v - b) with v_i = y_i*' - 3 e_i, checked against the plant: A u = v - b.
+    let mut c = four::Fl::new(p);
+    let x = [0.3, -0.2, 0.5, 0.1];
+    let r = [0.1, 0.0, -0.2, 0.1, 0.0, 0.3, 0.2, -0.1];
+    let u = c.step(&x, &r, 1e-3);
+    let lie = four::lie(&p, &x);
+    for i in 0..4 {
+        let v = r[2 * i + 1] - 3.0 * (lie.lf[2 * i] - r[2 * i]);
+        let achieved = lie.lf[2 * i + 1] + (0..4).map(|j| lie.decoupling[i][j] * u[j]).sum::<f64>();
+        assert!((achieved - v).abs() < 1e-12, "y{}' = {achieved}, v = {v}", i + 1);
+    }
 }
 
 #[test]

@@ -156,39 +156,23 @@ fn controller(
     check_keys(model, block, kind, keys, diags);
     let m = model.outputs.len();
     // error: `fl` needs as many inputs as outputs; `m` has 2 inputs and 1 output
-    if model.inputs.len() != m {
-        diags.push(
-            Diagnostic::error(format!(
-                "`{kind}` needs as many inputs as outputs; `{}` has {} and {}",
-                model.name,
-                plural(model.inputs.len(), "input"),
-                plural(m, "output")
-            ))
-            .at(block.name.span, "this controller")
-            .note("exact input-output linearization inverts the square decoupling matrix A(x)"),
-        );
-        return None;
-    }
-    // error: `pid` handles one input and one output; `m` has 2 and 2
-    if kind == "pid" && m != 1 {
-        diags.push(
-            Diagnostic::error(format!(
-                "`pid` handles one input and one output; `{}` has {} and {}",
-                model.name,
-                plural(model.inputs.len(), "input"),
-                plural(m, "output")
-            ))
-            .at(block.name.span, "this controller")
-            .help("use `fl` or `sta`, which decouple the outputs"),
-        );
-        return None;
-    }
-    if m > 1 && analysis.determinant.is_none() {
-        // error: decoupling matrices beyond 3x3 are not formed
-        diags.push(
-            Diagnostic::error(format!("`{kind}` with {m} outputs: the analysis forms the decoupling matrix up to 3x3"))
-                .at(block.name.span, "this controller"),
-        );
+    // error: `pid` handles one input and one output; `m` has 2 inputs and 2 outputs
+    let counts = format!("`{}` has {} and {}", model.name, plural(model.inputs.len(), "input"), plural(m, "output"));
+    let refusal = if model.inputs.len() != m {
+        Some(
+            Diagnostic::error(format!("`{kind}` needs as many inputs as outputs; {counts}"))
+                .note("exact input-output linearization inverts the square decoupling matrix A(x)"),
+        )
+    } else if kind == "pid" && m != 1 {
+        Some(
+            Diagnostic::error(format!("`pid` handles one input and one output; {counts}"))
+                .help("use `fl` or `sta`, which decouple the outputs"),
+        )
+    } else {
+        None
+    };
+    if let Some(d) = refusal {
+        diags.push(d.at(block.name.span, "this controller"));
         return None;
     }
     let output_names: Vec<String> = model.outputs.iter().map(|o| o.name.clone()).collect();
