@@ -39,7 +39,7 @@ pub enum Verdict {
     NotAnEquilibrium { residual: f64 },
     /// The decoupling matrix is singular at the operating point.
     SingularDecoupling,
-    /// A decomposition did not converge.
+    /// A decomposition did not converge, or the linearization is not finite at x = 0.
     NoConvergence,
 }
 
@@ -87,7 +87,9 @@ impl ZeroDynamics {
             Verdict::SingularDecoupling => {
                 format!("the decoupling matrix is singular {at}, so their stability there was not checked")
             }
-            Verdict::NoConvergence => "the eigenvalue computation did not converge".to_string(),
+            Verdict::NoConvergence => {
+                "the linearization at x = 0 is not finite, or its eigenvalues did not converge".to_string()
+            }
         }
     }
 
@@ -119,6 +121,10 @@ pub fn linearized(
     let b = DMatrix::from_fn(n, m, |i, j| at(exprs, g[j][i]));
     // u0 = argmin |f0 + B u|.
     let undecided = |verdict| ZeroDynamics { dimension, input: vec![0.0; m], verdict };
+    // (NaN or infinity at x = 0, a division by a state say: no linearization there.)
+    if !f0.iter().chain(b.iter()).all(|v| v.is_finite()) {
+        return undecided(Verdict::NotAnEquilibrium { residual: f64::INFINITY });
+    }
     let Some(svd) = b.clone().try_svd(true, true, 1e-14, 10_000) else { return undecided(Verdict::NoConvergence) };
     let u0 = match svd.solve(&(-&f0), 1e-12) {
         Ok(u) => u,
@@ -148,6 +154,9 @@ pub fn linearized(
     let outputs: Vec<ExprId> = model.outputs.iter().map(|o| o.expr).collect();
     let c = DMatrix::from_fn(outputs.len(), n, |i, j| jacobian(exprs, outputs[i], states[j]));
     let with = |verdict| ZeroDynamics { dimension, input: input.clone(), verdict };
+    if !a.iter().chain(c.iter()).all(|v| v.is_finite()) {
+        return with(Verdict::NoConvergence);
+    }
     // Ξ: C_i A^k for k < r_i; L and M from C_i A^(r_i - 1) and C_i A^(r_i).
     let total: usize = relative_degree.iter().sum();
     let mut xi = DMatrix::zeros(total, n);
