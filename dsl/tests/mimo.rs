@@ -67,7 +67,7 @@ fn zero_dynamics(text: &str) -> (Vec<(f64, f64)>, Stability) {
     let Verdict::Eigenvalues { values, stability } = zero.verdict else { panic!("{:?}", zero.verdict) };
     // The warning states them.
     let warning = a.diagnostics.warnings().find(|d| d.message.contains("zero dynamics")).expect("the warning");
-    assert!(warning.notes.iter().any(|n| n.contains("eigenvalues")), "{:?}", warning.notes);
+    assert!(warning.notes.iter().any(|n| n.contains("eigenvalue")), "{:?}", warning.notes);
     (values, stability)
 }
 
