@@ -23,6 +23,9 @@ pub struct Report {
     pub relative_degree: Vec<usize>,
     pub full_state_linearizable: bool,
     pub zero_dynamics_dimension: usize,
+    /// With zero dynamics (square models): their linearization at x = 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub zero_dynamics: Option<ZeroDynamicsEntry>,
     pub lie: Vec<LieEntry>,
     /// `decoupling[i][j]` = L_gj L_f^(r_i - 1) h_i, in `.lie` syntax.
     pub decoupling: Vec<Vec<String>>,
@@ -35,6 +38,22 @@ pub struct Report {
     /// With `--explain`: the state equations, and what a `lagrangian` block derived.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub explain: Option<Explain>,
+}
+
+/// The zero dynamics linearized at the operating point x = 0 (held by `input`).
+#[derive(Debug, Serialize)]
+pub struct ZeroDynamicsEntry {
+    pub dimension: usize,
+    /// The constant input that holds x = 0, one per input.
+    pub input: Vec<f64>,
+    /// The eigenvalues as `[re, im]`, when they could be computed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eigenvalues: Option<Vec<[f64; 2]>>,
+    /// `asymptotically stable`, `critical`, `unstable`, or why there is no verdict
+    /// (`not an equilibrium`, `singular decoupling`, `no convergence`).
+    pub stability: String,
+    /// The sentence `inspect` and the warning print.
+    pub summary: String,
 }
 
 /// The derived equations of motion (`--explain`), in `.lie` syntax.
@@ -230,16 +249,28 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>) ->
         .iter()
         .map(|c| {
             use liectl_dsl::synth::Law;
+            // One polynomial, or one per output: `y1: s^4 + ...; y2: ...`.
+            let polynomials = |polys: &[liectl_dsl::synth::poly::Poly]| {
+                if polys.len() == 1 {
+                    return polys[0].display();
+                }
+                let outputs = model.outputs.iter();
+                outputs.zip(polys).map(|(o, p)| format!("{}: {}", o.name, p.display())).collect::<Vec<_>>().join("; ")
+            };
             let (kind, polynomial) = match &c.law {
-                Law::Fl { integral, poly } => (if *integral { "fl (integral)" } else { "fl" }, Some(poly.display())),
+                Law::Fl { integral, poly } => (if *integral { "fl (integral)" } else { "fl" }, Some(polynomials(poly))),
                 Law::Sta { integral, surface, .. } => {
-                    (if *integral { "sta (integral)" } else { "sta" }, Some(surface.display()))
+                    (if *integral { "sta (integral)" } else { "sta" }, Some(polynomials(surface)))
                 }
                 Law::Pid { .. } => ("pid", None),
             };
-            let mut gains: Vec<(String, f64)> = c.law.gains().into_iter().map(|(n, v)| (n, v.to_f64())).collect();
+            let names: Vec<&str> = model.outputs.iter().map(|o| o.name.as_str()).collect();
+            let mut gains: Vec<(String, f64)> = c.law.gains(&names).into_iter().map(|(n, v)| (n, v.to_f64())).collect();
             if let Law::Sta { equivalent, .. } = &c.law {
                 gains.push(("equivalent".into(), if *equivalent { 1.0 } else { 0.0 }));
+            }
+            if names.len() > 1 {
+                gains.push(("min_rcond".into(), c.min_rcond.to_f64()));
             }
             ControllerEntry {
                 name: c.name.clone(),
@@ -260,6 +291,29 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>) ->
         relative_degree: analysis.relative_degree.clone(),
         full_state_linearizable: analysis.full_state_linearizable,
         zero_dynamics_dimension: analysis.zero_dynamics_dimension,
+        zero_dynamics: analysis.zero_dynamics.as_ref().map(|z| {
+            use liectl_dsl::zero_dynamics::{Stability, Verdict};
+            let (eigenvalues, stability) = match &z.verdict {
+                Verdict::Eigenvalues { values, stability } => (
+                    Some(values.iter().map(|&(re, im)| [re, im]).collect()),
+                    match stability {
+                        Stability::AsymptoticallyStable => "asymptotically stable",
+                        Stability::Critical => "critical",
+                        Stability::Unstable => "unstable",
+                    },
+                ),
+                Verdict::NotAnEquilibrium { .. } => (None, "not an equilibrium"),
+                Verdict::SingularDecoupling => (None, "singular decoupling"),
+                Verdict::NoConvergence => (None, "no convergence"),
+            };
+            ZeroDynamicsEntry {
+                dimension: z.dimension,
+                input: z.input.clone(),
+                eigenvalues,
+                stability: stability.into(),
+                summary: z.describe(model),
+            }
+        }),
         lie,
         decoupling: analysis.decoupling.iter().map(|row| row.iter().map(print).collect()).collect(),
         values,
@@ -378,6 +432,10 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
             model.states.len(),
             analysis.zero_dynamics_dimension
         );
+        if let Some(z) = &report.zero_dynamics {
+            let mark = if z.stability == "asymptotically stable" { "" } else { "warning: " };
+            let _ = writeln!(out, "  {mark}{}", z.summary);
+        }
     }
     let _ = writeln!(out, "where the decoupling vanishes: {}", report.singularity);
     let boxed: Vec<String> = model
@@ -399,8 +457,16 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
         let _ = writeln!(out, "\ncontrollers:");
         for c in &report.controllers {
             let poly = c.polynomial.as_ref().map(|p| format!(", p(s) = {p}")).unwrap_or_default();
-            let gains: Vec<String> = c.gains.iter().map(|(n, v)| format!("{n} = {v}")).collect();
-            let _ = writeln!(out, "  {} ({}, type {}){poly}\n    {}", c.name, c.kind, c.type_name, gains.join(", "));
+            let _ = write!(out, "  {} ({}, type {}){poly}", c.name, c.kind, c.type_name);
+            // One line per output (`y1.k0 = ...`), then the block's own settings.
+            let mut line_of = None;
+            for (i, (n, v)) in c.gains.iter().enumerate() {
+                let prefix = n.split_once('.').map(|(o, _)| o);
+                let separator = if i > 0 && prefix == line_of { ", " } else { "\n    " };
+                line_of = prefix;
+                let _ = write!(out, "{separator}{n} = {v}");
+            }
+            let _ = writeln!(out);
         }
     }
     let _ = writeln!(out, "\ncost (nodes as a tree / distinct nodes / operations after CSE):");
