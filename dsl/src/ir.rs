@@ -258,8 +258,15 @@ fn lower_controller(
                 for (ch, &root) in channels.iter().zip(&roots) {
                     let n = b.lower(root);
                     let row: Vec<Operand> = ch.out.lg_lf.iter().map(|&e| b.lower(e)).collect();
-                    let z0 = b.lower(ch.out.lf[0]);
-                    let e0 = b.op(Op::Sub(z0, ch.refs[0]));
+                    // e_0 only feeds the integral: without one it is not computed.
+                    let e0 = if *has_integral {
+                        let z0 = b.lower(ch.out.lf[0]);
+                        let e0 = b.op(Op::Sub(z0, ch.refs[0]));
+                        labels.push((e0, format!("e_0 = {} - y*", ch.name)));
+                        e0
+                    } else {
+                        Operand::Const(Number::ZERO)
+                    };
                     let what = if m == 1 {
                         "v - L_f^r h".to_string()
                     } else {
@@ -267,7 +274,6 @@ fn lower_controller(
                     };
                     labels.push((n, format!("{what}, with the gains multiplied into the Lie derivatives")));
                     labels.extend(decoupling_labels(model, ch, &row));
-                    labels.push((e0, format!("e_0 = {} - y*", ch.name)));
                     numerators.push(n);
                     rows.extend(row);
                     e0s.push(e0);

@@ -357,8 +357,10 @@ fn finish_mimo(c: &ControllerIr, o: &[TokenStream], m: usize) -> (TokenStream, T
 
 fn what_it_computes(finish: &Finish, mimo: bool) -> &'static str {
     match (finish, mimo) {
+        (Finish::Fl { integral: None }, false) => "v - L_f^r h and L_g L_f^(r-1) h",
         (Finish::Fl { .. }, false) => "v - L_f^r h, L_g L_f^(r-1) h and e_0",
         (Finish::Sta { .. }, false) => "the sliding variable, the equivalent control, L_g L_f^(r-1) h and e_0",
+        (Finish::Fl { integral: None }, true) => "v_i - L_f^(r_i) h_i and the decoupling matrix A(x)",
         (Finish::Fl { .. }, true) => "v_i - L_f^(r_i) h_i, the decoupling matrix A(x) and e_0 of each output",
         (Finish::Sta { .. }, true) => {
             "the sliding variables, the equivalent controls, the decoupling matrix A(x) and e_0 of each output"
