@@ -13,6 +13,7 @@
 //! reported at the key too.
 
 use crate::sim::SimError;
+use crate::sim::scenario::{integer_in, span};
 use liectl_dsl::diag::Diagnostic;
 use liectl_dsl::model::Model;
 use liectl_dsl::source::{SourceFile, Span};
@@ -115,19 +116,9 @@ impl Rig {
     }
 }
 
-fn span<T>(s: &toml::Spanned<T>) -> Span {
-    let range = s.span();
-    Span::new(range.start, range.end)
-}
-
 fn integer(errors: &mut Vec<Diagnostic>, key: &str, value: &toml::Spanned<i64>, lo: i64, hi: i64) -> Option<i64> {
-    let v = *value.get_ref();
-    if !(lo..=hi).contains(&v) {
-        // error: `encoders.theta1.channel` must be in 0..=65535
-        errors.push(Diagnostic::error(format!("`{key}` must be in {lo}..={hi}")).at(span(value), format!("is {v}")));
-        return None;
-    }
-    Some(v)
+    // error: `encoders.theta1.channel` must be in 0..=65535
+    integer_in(value, key, lo, hi).map_err(|d| errors.push(d)).ok()
 }
 
 fn number(errors: &mut Vec<Diagnostic>, key: &str, value: &toml::Spanned<raw::Num>) -> Option<f64> {

@@ -172,9 +172,20 @@ pub fn resolve(
     }
 }
 
-fn span<T>(s: &toml::Spanned<T>) -> Span {
+/// Where a TOML value is, as a span into its file.
+pub(crate) fn span<T>(s: &toml::Spanned<T>) -> Span {
     let range = s.span();
     Span::new(range.start, range.end)
+}
+
+/// A TOML integer checked to lie in `lo..=hi`, or the error at its key.
+pub(crate) fn integer_in(value: &toml::Spanned<i64>, key: &str, lo: i64, hi: i64) -> Result<i64, Diagnostic> {
+    let v = *value.get_ref();
+    if v < lo || v > hi {
+        // error: `substeps` must be in 1..=100000
+        return Err(Diagnostic::error(format!("`{key}` must be in {lo}..={hi}")).at(span(value), format!("is {v}")));
+    }
+    Ok(v)
 }
 
 struct Resolver<'a> {
@@ -285,13 +296,7 @@ impl Resolver<'_> {
     }
 
     fn integer(&mut self, key: &str, value: &toml::Spanned<i64>, lo: i64, hi: i64) -> Option<i64> {
-        let v = *value.get_ref();
-        if v < lo || v > hi {
-            // error: `substeps` must be in 1..=100000
-            self.error(Diagnostic::error(format!("`{key}` must be in {lo}..={hi}")).at(span(value), format!("is {v}")));
-            return None;
-        }
-        Some(v)
+        integer_in(value, key, lo, hi).map_err(|d| self.error(d)).ok()
     }
 
     fn scenario(&mut self, raw: &raw::File) -> Scenario {
