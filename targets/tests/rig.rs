@@ -131,6 +131,19 @@ fn without_a_card_it_exits_1_with_errno_2_and_says_what_to_check() {
 }
 
 #[test]
+fn without_comedilib_it_exits_1_and_says_what_to_install() {
+    let dir = work_dir("no-library");
+    let rig = rig_file(&dir, "/dev/comedi0", 5);
+    let missing = dir.join("libcomedi-missing.so.0");
+    let out = run_command(&rig, &dir.join("run.csv")).env("LIECTL_COMEDILIB", &missing).output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("cannot load comedilib"), "{stderr}");
+    assert!(stderr.contains(&format!("`liectl run` needs {}", missing.display())), "{stderr}");
+    assert!(stderr.contains("apt-get install libcomedi0") && stderr.contains("LIECTL_COMEDILIB"), "{stderr}");
+}
+
+#[test]
 fn the_paper_arm_tracks_through_libcomedi_and_ends_at_0_volts() {
     let (mut command, csv, log) = preloaded_run("hil");
     let started = std::time::Instant::now();

@@ -23,6 +23,15 @@ use std::sync::atomic::{AtomicI32, Ordering};
 /// The shared object comedilib's package installs (`libcomedi0` on Debian).
 pub const LIBRARY: &str = "libcomedi.so.0";
 
+/// The environment variable that names another comedilib to load (a path, or a name the
+/// dynamic loader searches for): a comedilib built from source, say.
+pub const LIBRARY_VARIABLE: &str = "LIECTL_COMEDILIB";
+
+/// The library [`Comedi::load`] loads: [`LIBRARY_VARIABLE`] if set, else [`LIBRARY`].
+pub fn library_name() -> std::ffi::OsString {
+    std::env::var_os(LIBRARY_VARIABLE).filter(|v| !v.is_empty()).unwrap_or_else(|| LIBRARY.into())
+}
+
 /// `lsampl_t`.
 pub type Sample = c_uint;
 
@@ -128,13 +137,13 @@ impl std::fmt::Debug for Comedi {
 }
 
 impl Comedi {
-    /// Loads [`LIBRARY`] and resolves the functions liectl uses; the error says what
+    /// Loads [`library_name`] and resolves the functions liectl uses; the error says what
     /// failed (the library missing, or a function it lacks).
     pub fn load() -> Result<Comedi, String> {
         // SAFETY: loading libcomedi runs its ELF constructors, which only set up the
         // library's own state (comedilib has no global constructors with side effects
         // beyond libc's).
-        let library = unsafe { libloading::Library::new(LIBRARY) }.map_err(|e| e.to_string())?;
+        let library = unsafe { libloading::Library::new(library_name()) }.map_err(|e| e.to_string())?;
         macro_rules! resolve {
             ($name:literal) => {
                 // SAFETY: the symbol is comedilib's function of that name, whose C

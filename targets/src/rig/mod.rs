@@ -126,8 +126,9 @@ pub fn run(
 
     let comedi = ffi::Comedi::load().map_err(|e| {
         RunError::Message(format!(
-            "cannot load comedilib ({e}): `liectl run` needs {} (Debian and Ubuntu: `apt-get install libcomedi0`)",
-            ffi::LIBRARY
+            "cannot load comedilib ({e}): `liectl run` needs {} (Debian and Ubuntu: `apt-get install libcomedi0`; another build of it: name it in {})",
+            ffi::library_name().to_string_lossy(),
+            ffi::LIBRARY_VARIABLE
         ))
     })?;
     let device = comedi.open(&rig.device).map_err(|e| {
