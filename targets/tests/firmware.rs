@@ -90,6 +90,11 @@ fn cargo(dir: &Path, args: &[&str]) -> std::process::Output {
         .expect("run cargo")
 }
 
+/// The release ELF of the paper model's firmware for `controller`, in the shared target dir.
+fn firmware_elf(controller: &str) -> PathBuf {
+    work_dir().join("target").join(TARGET).join(format!("release/flexible-joint-{controller}-firmware"))
+}
+
 /// The firmware's report: `key = value` lines.
 #[derive(Debug)]
 struct Report {
@@ -267,7 +272,7 @@ fn instructions_per_step(controller: &str) -> (u64, u64, f64, u64) {
     let source = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("src/firmware/qemu-plugin/insn_count.c");
     let cc = Command::new("cc").args(["-shared", "-fPIC", "-O2", "-o"]).arg(&plugin).arg(&source).output();
     assert!(cc.as_ref().is_ok_and(|o| o.status.success()), "cannot build the QEMU plugin with cc: {cc:?}");
-    let elf = work_dir().join("target").join(TARGET).join(format!("release/flexible-joint-{controller}-firmware"));
+    let elf = firmware_elf(controller);
     let symbols =
         Command::new("arm-none-eabi-nm").arg(&elf).output().expect("arm-none-eabi-nm (binutils-arm-none-eabi)");
     let symbols = String::from_utf8_lossy(&symbols.stdout).into_owned();
@@ -296,7 +301,7 @@ fn instructions_per_step(controller: &str) -> (u64, u64, f64, u64) {
 
 /// The size in bytes of the firmware's out-of-line step, `measure::liectl_controller_step`.
 fn step_code_bytes(controller: &str) -> u64 {
-    let elf = work_dir().join("target").join(TARGET).join(format!("release/flexible-joint-{controller}-firmware"));
+    let elf = firmware_elf(controller);
     let out = Command::new("arm-none-eabi-nm").args(["-S", "-C"]).arg(&elf).output().expect("arm-none-eabi-nm");
     let symbols = String::from_utf8_lossy(&out.stdout).into_owned();
     let line = symbols.lines().find(|l| l.ends_with("::liectl_controller_step")).expect("the step symbol");
@@ -363,7 +368,7 @@ fn the_stm32f4_board_builds() {
     let dir = emit("sm", &root().join("examples/scenarios/paper.toml"));
     let out = cargo(&dir, &["build", "--release", "-q", "--no-default-features", "--features", "stm32f4"]);
     assert!(out.status.success(), "the STM32F4 firmware did not build:\n{}", String::from_utf8_lossy(&out.stderr));
-    let elf = work_dir().join("target").join(TARGET).join("release/flexible-joint-sm-firmware");
+    let elf = firmware_elf("sm");
     assert!(elf.is_file(), "{} missing", elf.display());
 }
 
