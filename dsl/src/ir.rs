@@ -212,10 +212,10 @@ fn lower_controller(
             // The same law with the gains multiplied into the Lie derivatives, expanded
             // and factored: with numeric parameters the linear terms merge, which can
             // beat the structured form. The cheaper per step is kept. It is not tried
-            // when the expanded sums already have more terms than the structured program
-            // has operations: factoring would have to win back more than it costs to try
-            // (the two-link arm: 4023 terms against 1764 operations, and factoring them
-            // took 0.5 s, most of `model!`'s time, for 6256 operations).
+            // when a sum is too large to expand ([`crate::lie::EXPAND_LIMIT`]; the two-link
+            // arm's take most of `model!`'s time to expand and lose), or when the expanded
+            // sums already have more terms than the structured program has operations:
+            // factoring would have to win back more than it costs to try.
             let budget = structured.0.operation_count();
             let mut expanded = Vec::new();
             for ch in &channels {
@@ -235,6 +235,10 @@ fn lower_controller(
                     terms.push(ex.neg(t));
                 }
                 let sum = ex.add(&terms);
+                if ex.tree_size(sum) > crate::lie::EXPAND_LIMIT {
+                    expanded.clear();
+                    break;
+                }
                 expanded.push(ex.expand(sum));
             }
             let terms: usize = expanded
@@ -244,7 +248,7 @@ fn lower_controller(
                     _ => 1,
                 })
                 .sum();
-            if terms > budget {
+            if expanded.len() < channels.len() || terms > budget {
                 let finish =
                     Finish::Fl { integral: has_integral.then(|| poly.iter().map(|p| p.coefficients[0]).collect()) };
                 let (program, labels) = structured;

@@ -16,6 +16,11 @@ use crate::sym::{ExprId, Exprs, Node, Program, SymbolId};
 const ZERO_CHECK_POINTS: usize = 48;
 /// How many points the search for a vanishing decoupling term evaluates.
 const SEARCH_POINTS: usize = 4096;
+/// The largest expression (as a tree) whose expanded and factored forms are tried. Past
+/// this, expanding costs more than it can win back: no example's operation count changes
+/// with the limit anywhere from 300 to unlimited, while the two-link arm's L_f^4 (forms
+/// of many thousand tree nodes) took most of `model!`'s second expanding.
+pub const EXPAND_LIMIT: u64 = 1000;
 /// The half-width of the interval searched for a state with no declared or given range.
 pub const DEFAULT_HALF_WIDTH: f64 = 10.0;
 
@@ -88,8 +93,11 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
     let (f, g) = nominal_fields(model);
     let mut outputs = Vec::new();
     let mut failed = false;
+    // What the controllers' step computes: each output's derivatives, then its row of
+    // the decoupling matrix; each form is chosen for what it shares with those before.
+    let mut context = Vec::new();
     for index in 0..model.outputs.len() {
-        match analyze_output(model, &f, &g, index, &values, &search_box, &mut rng, diags) {
+        match analyze_output(model, &f, &g, index, &values, &search_box, &mut rng, &mut context, diags) {
             Some(o) => outputs.push(o),
             None => failed = true,
         }
@@ -158,48 +166,76 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
 }
 
 /// The Lie derivative of `phi` along the vector field `field` (one entry per state), in
-/// whichever of its canonical forms, as built or expanded, is cheaper to compute.
+/// whichever of its canonical forms, as built or expanded, is cheaper to compute next to
+/// `context` (the expressions the same program computes anyway: the dynamics, the lower
+/// derivatives), so a form that reuses their subexpressions wins over one that is smaller
+/// on its own but recomputes them.
 ///
 /// Expanding makes every cancellation show (the paper's `L_g L_f^3 h` collapses to a
 /// constant), but multiplies out products of sums, which for a model with several
 /// coupled nonlinear terms grows the expression many times over (the DC-motor example's
 /// L_f^5 h takes 781 operations expanded against 107 as built). Taking the cheaper form
 /// at each order gets the best of both.
-pub fn lie_derivative(exprs: &mut Exprs, phi: ExprId, field: &[ExprId], states: &[SymbolId]) -> ExprId {
+pub fn lie_derivative(
+    exprs: &mut Exprs,
+    phi: ExprId,
+    field: &[ExprId],
+    states: &[SymbolId],
+    context: &[ExprId],
+) -> ExprId {
     let built = lie_derivative_as_built(exprs, phi, field, states);
+    if exprs.tree_size(built) > EXPAND_LIMIT {
+        return built;
+    }
     let expanded = exprs.expand(built);
     let factored = exprs.factor(expanded);
-    let best = cheaper(exprs, built, expanded, states);
-    cheaper(exprs, best, factored, states)
+    cheapest(exprs, &[built, expanded, factored], states, context)
 }
 
 /// Of two equal expressions, the one with fewer operations after CSE that depend on the
 /// `varying` symbols (what a step computes: parameter-only work is done once), then fewer
 /// operations in all, then the smaller tree, then the first.
 pub fn cheaper(exprs: &Exprs, a: ExprId, b: ExprId, varying: &[SymbolId]) -> ExprId {
-    if a == b {
-        return a;
+    cheapest(exprs, &[a, b], varying, &[])
+}
+
+/// Of equal expressions, the one that adds the fewest operations to a program already
+/// computing `context` (compared as in [`cheaper`]); the first on a tie.
+pub fn cheapest(exprs: &Exprs, candidates: &[ExprId], varying: &[SymbolId], context: &[ExprId]) -> ExprId {
+    let invariant = |s: SymbolId| !varying.contains(&s);
+    let mut base = crate::sym::Builder::with_fixed(exprs, varying.to_vec());
+    for &c in context {
+        base.lower(c);
     }
+    let before = (base.program().varying_operation_count(invariant), base.program().operation_count());
     let cost = |e: ExprId| {
-        let mut builder = crate::sym::Builder::with_fixed(exprs, varying.to_vec());
-        let out = builder.lower(e);
-        let program = builder.finish(vec![out]);
-        let per_step = program.varying_operation_count(|s| !varying.contains(&s));
-        (per_step, program.operation_count(), exprs.tree_size(e))
+        let mut builder = base.clone();
+        builder.lower(e);
+        let program = builder.program();
+        (
+            program.varying_operation_count(invariant) - before.0,
+            program.operation_count() - before.1,
+            exprs.tree_size(e),
+        )
     };
-    if cost(b) < cost(a) { b } else { a }
+    let mut best = candidates[0];
+    let mut best_cost = None;
+    for (i, &c) in candidates.iter().enumerate() {
+        if candidates[..i].contains(&c) {
+            continue;
+        }
+        let k = cost(c);
+        if best_cost.is_none_or(|b| k < b) {
+            best = c;
+            best_cost = Some(k);
+        }
+    }
+    best
 }
 
 fn lie_derivative_as_built(exprs: &mut Exprs, phi: ExprId, field: &[ExprId], states: &[SymbolId]) -> ExprId {
-    let mut terms = Vec::with_capacity(states.len());
-    for (&x, &fx) in states.iter().zip(field) {
-        if exprs.is_zero(fx) || !exprs.depends_on(phi, x) {
-            continue;
-        }
-        let d = exprs.diff(phi, x);
-        terms.push(exprs.mul2(d, fx));
-    }
-    exprs.add(&terms)
+    let field: Vec<(SymbolId, ExprId)> = states.iter().copied().zip(field.iter().copied()).collect();
+    exprs.directional(phi, &field)
 }
 
 /// `f` and `g` as the controllers see them: with every disturbance at zero.
@@ -221,17 +257,21 @@ fn analyze_output(
     values: &[f64],
     search_box: &[(f64, f64, BoxSource)],
     rng: &mut Rng,
+    context: &mut Vec<ExprId>,
     diags: &mut Diagnostics,
 ) -> Option<OutputAnalysis> {
     let states = model.state_symbols();
     let n = states.len();
     let h = model.outputs[index].expr;
     let mut lf = vec![h];
+    context.push(h);
     for k in 1..=n {
         let phi = lf[k - 1];
+        let next = lie_derivative(&mut model.exprs, phi, f, &states, context);
+        context.push(next);
         let mut lg = Vec::with_capacity(model.inputs.len());
         for gj in g {
-            let e = lie_derivative(&mut model.exprs, phi, gj, &states);
+            let e = lie_derivative(&mut model.exprs, phi, gj, &states, context);
             lg.push(e);
         }
         let mut reached = false;
@@ -260,9 +300,9 @@ fn analyze_output(
             }
             reached = true;
         }
-        let next = lie_derivative(&mut model.exprs, phi, f, &states);
         lf.push(next);
         if reached {
+            context.extend(&lg);
             return Some(OutputAnalysis { name: model.outputs[index].name.clone(), relative_degree: k, lf, lg_lf: lg });
         }
     }

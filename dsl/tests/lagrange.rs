@@ -60,7 +60,10 @@ fn same_model(el: &mut Analyzed, ss: &mut Analyzed, rename: &[(&str, &str)]) {
         let ex = &ss.model.exprs;
         assert_eq!(a, b, "{what}: `{}` from the lagrangian, `{}` written out", ex.print(a), ex.print(b));
     }
-    // Numerically, at random states, straight from each model's own arena.
+    // Numerically, at random states, straight from each model's own arena. The two
+    // models may keep an expression in different (equal) forms, a written one factored
+    // and a derived one expanded, whose rounding differs where terms cancel: the
+    // cubic spring's L_f^4 y, about 8e3, by 4e-12 of itself.
     let mut rng = Rng(0x1a9);
     for _ in 0..200 {
         let x: Vec<f64> = (0..names.len()).map(|_| rng.uniform(-3.0, 3.0)).collect();
@@ -74,7 +77,7 @@ fn same_model(el: &mut Analyzed, ss: &mut Analyzed, rename: &[(&str, &str)]) {
         };
         for (what, a, b) in &pairs {
             let (va, vb) = (at(&el.model, *a), at(&ss.model, *b));
-            assert!((va - vb).abs() <= 1e-12 * (1.0 + va.abs().max(vb.abs())), "{what} at {x:?}: {va} vs {vb}");
+            assert!((va - vb).abs() <= 1e-10 * (1.0 + va.abs().max(vb.abs())), "{what} at {x:?}: {va} vs {vb}");
         }
     }
 }

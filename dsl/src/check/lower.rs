@@ -131,6 +131,13 @@ impl Lowerer<'_> {
     ) {
         for (divide, e) in factors {
             let invert = invert ^ divide;
+            // `-a*b` is `-1*a*b` (not `(-a)*b`, which would distribute the sign over a
+            // sum `a`), so a printed product reads back as the same node.
+            let mut e = e;
+            while let ExprKind::Neg(inner) = &e.kind {
+                out.push(self.exprs.num(Number::MINUS_ONE));
+                e = inner;
+            }
             if let ExprKind::Product(inner) = &e.kind {
                 self.collect_product(inner, invert, out, resolve);
                 continue;

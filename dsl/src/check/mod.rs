@@ -612,7 +612,9 @@ impl<'a> Checker<'a> {
         }
         der_seen[index] = Some(span);
         self.model.equation_spans[index] = span;
+        let states = self.model.state_symbols();
         let exprs = &mut self.model.exprs;
+        let original = e;
         let e = exprs.expand(e);
         let inputs: Vec<SymbolId> = self.model.inputs.iter().map(|u| u.symbol).collect();
         for (j, &u) in inputs.iter().enumerate() {
@@ -633,8 +635,11 @@ impl<'a> Checker<'a> {
         }
         let zero = exprs.zero();
         let at_zero: HashMap<SymbolId, ExprId> = inputs.iter().map(|&u| (u, zero)).collect();
-        let f = exprs.substitute(e, &at_zero);
-        self.model.f[index] = exprs.expand(f);
+        // f as written (the user's factoring, the `let`s' sharing) or expanded, whichever
+        // a step computes with fewer operations.
+        let written = exprs.substitute(original, &at_zero);
+        let expanded = exprs.expand(written);
+        self.model.f[index] = crate::lie::cheaper(exprs, expanded, written, &states);
     }
 
     // error: `f` has 3 entries, but the model has 4 states

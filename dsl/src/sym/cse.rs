@@ -151,7 +151,7 @@ pub struct OperationCounts {
 /// Builds a program from expressions and from operations given directly (for the parts
 /// of a control law that must keep their shape, such as `c_k * (z_k - y*^(k))`, which
 /// the canonical form would distribute).
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Builder<'a> {
     exprs: &'a Exprs,
     /// The symbols that change between evaluations (states, references); products and
@@ -188,6 +188,11 @@ impl<'a> Builder<'a> {
     /// Appends `op` (or finds it already built).
     pub fn op(&mut self, op: Op) -> Operand {
         self.emit(op)
+    }
+
+    /// The program so far.
+    pub fn program(&self) -> &Program {
+        &self.program
     }
 
     pub fn finish(mut self, outputs: Vec<Operand>) -> Program {
@@ -239,23 +244,82 @@ impl Lowering<'_> {
         result
     }
 
-    fn is_negative_term(&self, t: ExprId) -> bool {
-        match self.exprs.node(t) {
-            Node::Num(n) => n.is_negative(),
-            Node::Mul(factors) => self.exprs.as_number(factors[0]).is_some_and(Number::is_negative),
-            _ => false,
+    /// A term of a sum (or a product) as its coefficient, its other factors, and the
+    /// varying negative powers among them as (base, positive exponent).
+    fn term(&self, t: ExprId) -> Term {
+        let factors: &[ExprId] = match self.exprs.node(t) {
+            Node::Mul(factors) => factors,
+            _ => std::slice::from_ref(&t),
+        };
+        let mut term = self.term_of_factors(factors);
+        term.original = Some(t);
+        term
+    }
+
+    fn term_of_factors(&self, factors: &[ExprId]) -> Term {
+        let mut term = Term { coefficient: Number::ONE, factors: Vec::new(), den: Vec::new(), original: None };
+        for &f in factors {
+            match *self.exprs.node(f) {
+                Node::Num(n) => term.coefficient = n,
+                Node::Pow(b, x) if !self.is_fixed(f) && self.exprs.as_number(x).is_some_and(Number::is_negative) => {
+                    term.den.push((b, self.exprs.as_number(x).unwrap_or(Number::MINUS_ONE).neg()))
+                }
+                _ => term.factors.push(f),
+            }
         }
+        term
+    }
+
+    fn is_fixed_term(&self, t: &Term) -> bool {
+        t.den.is_empty() && t.factors.iter().all(|&f| self.is_fixed(f))
     }
 
     fn lower_sum(&mut self, terms: &[ExprId]) -> Operand {
+        let terms: Vec<Term> = terms.iter().map(|&t| self.term(t)).collect();
+        self.lower_terms(terms)
+    }
+
+    fn lower_terms(&mut self, mut terms: Vec<Term>) -> Operand {
+        let mut parts: Vec<(bool, bool, Operand)> = Vec::new(); // (fixed, negative, |value|)
+        // Terms that share a varying denominator are summed first and divided once, the
+        // denominator shared by the most terms first: a/d + b/d^2 - c/d is
+        // (a - c + b/d)/d, two divisions instead of three.
+        while let Some((base, _)) = self.most_shared_denominator(&terms) {
+            let (mut members, rest): (Vec<Term>, Vec<Term>) =
+                terms.into_iter().partition(|t| t.den.iter().any(|&(b, _)| b == base));
+            terms = rest;
+            let power = members
+                .iter()
+                .filter_map(|t| t.den.iter().find(|&&(b, _)| b == base).map(|&(_, n)| n))
+                .min_by(|a, b| a.cmp_value(*b))
+                .unwrap_or(Number::ONE);
+            for t in &mut members {
+                t.original = None;
+                for d in &mut t.den {
+                    if d.0 == base {
+                        d.1 = d.1.sub(power);
+                    }
+                }
+                t.den.retain(|&(_, n)| !n.is_zero());
+            }
+            // All negative: sum their magnitudes and subtract the quotient.
+            let all_negative = members.iter().all(|t| t.coefficient.is_negative());
+            if all_negative {
+                members.iter_mut().for_each(|t| t.coefficient = t.coefficient.neg());
+            }
+            let inner = self.lower_terms(members);
+            let d = self.lower_power_number(base, power);
+            let v = self.emit(Op::Div(inner, d));
+            parts.push((false, all_negative, v));
+        }
         // Terms that share a numeric coefficient (up to sign) are summed first and
         // multiplied once: 29.4*a*s + 29.4*b*s - 29.4*c is 29.4*(a*s + b*s - c).
-        let mut groups: Vec<(Number, bool, Vec<ExprId>)> = Vec::new();
-        let mut single: Vec<ExprId> = Vec::new();
-        for &t in terms {
-            match self.shared_coefficient(t) {
+        let mut groups: Vec<(Number, bool, Vec<Term>)> = Vec::new();
+        let mut single: Vec<Term> = Vec::new();
+        for t in terms {
+            match self.shared_coefficient(&t) {
                 Some(c) => {
-                    let fixed = self.is_fixed(t);
+                    let fixed = self.is_fixed_term(&t);
                     match groups.iter_mut().find(|(g, f, _)| *g == c && *f == fixed) {
                         Some((_, _, members)) => members.push(t),
                         None => groups.push((c, fixed, vec![t])),
@@ -264,19 +328,17 @@ impl Lowering<'_> {
                 None => single.push(t),
             }
         }
-        let mut parts: Vec<(bool, bool, Operand)> = Vec::new(); // (fixed, negative, |value|)
         for (c, fixed, members) in groups {
             if members.len() < 2 {
                 single.extend(members);
                 continue;
             }
             let signed: Vec<(bool, Operand)> = members
-                .iter()
-                .map(|&t| {
-                    let negative = self.is_negative_term(t);
-                    let Node::Mul(factors) = self.exprs.node(t) else { unreachable!("a coefficient means a product") };
-                    let factors = factors[1..].to_vec();
-                    (negative, self.lower_product(&factors, false))
+                .into_iter()
+                .map(|mut t| {
+                    let negative = t.coefficient.is_negative();
+                    t.coefficient = Number::ONE;
+                    (negative, self.lower_term(&t, false))
                 })
                 .collect();
             // All negative: sum their magnitudes and subtract the product.
@@ -286,14 +348,38 @@ impl Lowering<'_> {
             parts.push((fixed, all_negative, v));
         }
         for t in single {
-            let negative = self.is_negative_term(t);
-            let v = self.lower_signed(t, negative);
-            parts.push((self.is_fixed(t), negative, v));
+            let negative = t.coefficient.is_negative();
+            let v = match t.original {
+                Some(e) => self.lower_signed(e, negative),
+                None => self.lower_term(&t, negative),
+            };
+            parts.push((self.is_fixed_term(&t), negative, v));
         }
         // The fixed parts first (their partial sum is computed once), then positive parts
         // before negative ones, so a sum starts with an addition rather than a negation.
         parts.sort_by_key(|&(fixed, negative, _)| (!fixed, negative));
         self.signed_sum(parts.into_iter().map(|(_, negative, v)| (negative, v)))
+    }
+
+    /// The varying denominator base in the most terms, if two or more share one (the
+    /// first such in the terms' order on a tie).
+    fn most_shared_denominator(&self, terms: &[Term]) -> Option<(ExprId, usize)> {
+        let mut counts: Vec<(ExprId, usize)> = Vec::new();
+        for t in terms {
+            for &(b, _) in &t.den {
+                match counts.iter_mut().find(|(c, _)| *c == b) {
+                    Some((_, n)) => *n += 1,
+                    None => counts.push((b, 1)),
+                }
+            }
+        }
+        let mut best: Option<(ExprId, usize)> = None;
+        for (b, n) in counts {
+            if n >= 2 && best.is_none_or(|(_, m)| n > m) {
+                best = Some((b, n));
+            }
+        }
+        best
     }
 
     /// `±a ± b ± ...` from (negative, magnitude) pairs, positive ones first.
@@ -312,29 +398,28 @@ impl Lowering<'_> {
         acc.unwrap_or(Operand::Const(Number::ZERO))
     }
 
-    /// The magnitude of a term's numeric coefficient, if it is a product with one other
-    /// than ±1 and no fixed factor (a coefficient next to fixed factors is folded into
+    /// The magnitude of a term's numeric coefficient, if it is one other than ±1 and the
+    /// term has no fixed factor (a coefficient next to fixed factors is folded into
     /// their part, computed once, which is cheaper still).
-    fn shared_coefficient(&self, t: ExprId) -> Option<Number> {
-        match self.exprs.node(t) {
-            Node::Mul(factors) => {
-                let c = self.exprs.as_number(factors[0])?.abs();
-                let fixed_factor = factors[1..].iter().any(|&f| self.is_fixed(f));
-                (!(c.is_one() && c.is_exact()) && !fixed_factor).then_some(c)
-            }
-            _ => None,
-        }
+    fn shared_coefficient(&self, t: &Term) -> Option<Number> {
+        let c = t.coefficient.abs();
+        let fixed_factor = t.factors.iter().any(|&f| self.is_fixed(f));
+        (!(c.is_one() && c.is_exact()) && !fixed_factor).then_some(c)
+    }
+
+    fn lower_product(&mut self, factors: &[ExprId], abs: bool) -> Operand {
+        let term = self.term_of_factors(factors);
+        self.lower_term(&term, abs)
     }
 
     /// `c * a * b / (d * e)`, as (fixed part) * (varying numerator) / (varying
     /// denominator), with the fixed part `c * (fixed numerator) / (fixed denominator)`.
-    fn lower_product(&mut self, factors: &[ExprId], abs: bool) -> Operand {
-        let mut coefficient = Number::ONE;
+    fn lower_term(&mut self, term: &Term, abs: bool) -> Operand {
+        let coefficient = term.coefficient;
         let (mut fixed_num, mut fixed_den, mut num, mut den) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for &f in factors {
+        for &f in &term.factors {
             let fixed = self.is_fixed(f);
             match *self.exprs.node(f) {
-                Node::Num(n) => coefficient = n,
                 Node::Pow(b, x) if self.exprs.as_number(x).is_some_and(Number::is_negative) => {
                     let n = self.exprs.as_number(x).unwrap_or(Number::MINUS_ONE).neg();
                     let v = self.lower_power_number(b, n);
@@ -344,6 +429,21 @@ impl Lowering<'_> {
                     let v = self.lower(f);
                     if fixed { fixed_num.push(v) } else { num.push(v) }
                 }
+            }
+        }
+        // Reuse what is already computed: a quotient `a/b` of a numerator factor (the
+        // quotient rule's (n/d)*d'/d next to q = n/d), one power of `b` at a time.
+        for &(b, mut n) in &term.den {
+            if n.as_integer().is_some() {
+                let base = self.lower(b);
+                while n.as_integer().is_some_and(|k| k >= 1) {
+                    let Some(i) = num.iter().position(|&v| self.ops.contains_key(&Op::Div(v, base))) else { break };
+                    num[i] = self.ops[&Op::Div(num[i], base)];
+                    n = n.sub(Number::ONE);
+                }
+            }
+            if !n.is_zero() {
+                den.push(self.lower_power_number(b, n));
             }
         }
         let mut negative = coefficient.is_negative() && !abs;
@@ -363,6 +463,8 @@ impl Lowering<'_> {
             let d = self.product_of(&fixed_den);
             fixed = Some(self.emit(Op::Div(fixed.unwrap_or(Operand::Const(Number::ONE)), d)));
         }
+        let d = (!den.is_empty()).then(|| self.product_of(&den));
+        self.reuse_products(&mut num);
         let mut acc = fixed;
         for v in num {
             acc = Some(match acc {
@@ -370,12 +472,30 @@ impl Lowering<'_> {
                 Some(a) => self.emit(Op::Mul(a, v)),
             });
         }
-        if !den.is_empty() {
-            let d = self.product_of(&den);
+        if let Some(d) = d {
             acc = Some(self.emit(Op::Div(acc.unwrap_or(Operand::Const(Number::ONE)), d)));
         }
         let acc = acc.unwrap_or(Operand::Const(Number::ONE));
         if negative { self.emit(Op::Neg(acc)) } else { acc }
+    }
+
+    /// Replaces two operands whose product is already computed by that product, while
+    /// there are such pairs.
+    fn reuse_products(&self, operands: &mut Vec<Operand>) {
+        'again: loop {
+            for i in 0..operands.len() {
+                for j in i + 1..operands.len() {
+                    let (a, b) = (operands[i], operands[j]);
+                    let op = if key(b) < key(a) { Op::Mul(b, a) } else { Op::Mul(a, b) };
+                    if let Some(&done) = self.ops.get(&op) {
+                        operands[i] = done;
+                        operands.remove(j);
+                        continue 'again;
+                    }
+                }
+            }
+            return;
+        }
     }
 
     fn product_of(&mut self, operands: &[Operand]) -> Operand {
@@ -427,6 +547,17 @@ impl Lowering<'_> {
         let square = self.emit(Op::Mul(half, half));
         if k % 2 == 1 { self.emit(Op::Mul(square, base)) } else { square }
     }
+}
+
+/// A term of a sum being lowered: `coefficient * factors / den`, the varying negative
+/// powers split out (`den` holds their bases and positive exponents) so that terms can
+/// share one division; `original` is the term's node while it is unchanged.
+#[derive(Clone, Debug)]
+struct Term {
+    coefficient: Number,
+    factors: Vec<ExprId>,
+    den: Vec<(ExprId, Number)>,
+    original: Option<ExprId>,
 }
 
 /// The value of an operation on constants (exact where the operation is).

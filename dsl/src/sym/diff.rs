@@ -73,6 +73,74 @@ impl Exprs {
         d
     }
 
+    /// The derivative of `e` along the vector field `field` (`(x, v)`: the field's entry
+    /// for the symbol `x` is `v`; symbols not listed have entry 0): sum over x of
+    /// `d e/d x * v`, computed forward, node by node (D(a*b) = D(a)*b + a*D(b), and so
+    /// on), memoized per (node, field). Each node's derivative is one node that every use
+    /// shares, so the result grows with the DAG, not with the tree or with the number of
+    /// symbols, the way forward-mode automatic differentiation grows.
+    pub fn directional(&mut self, e: ExprId, field: &[(SymbolId, ExprId)]) -> ExprId {
+        let field: Vec<(SymbolId, ExprId)> = field.iter().copied().filter(|&(_, v)| !self.is_zero(v)).collect();
+        let next = self.fields.len() as u32;
+        let key = *self.fields.entry(field.clone()).or_insert(next);
+        self.directional_memoized(e, &field, key)
+    }
+
+    fn directional_memoized(&mut self, e: ExprId, field: &[(SymbolId, ExprId)], key: u32) -> ExprId {
+        if !field.iter().any(|&(x, _)| self.depends_on(e, x)) {
+            return self.zero();
+        }
+        if let Some(&d) = self.directional_memo.get(&(e, key)) {
+            return d;
+        }
+        let d = match self.node(e).clone() {
+            Node::Num(_) | Node::Pi => self.zero(),
+            Node::Sym(s) => field.iter().find(|&&(x, _)| x == s).map(|&(_, v)| v).unwrap_or_else(|| self.zero()),
+            Node::Add(terms) => {
+                let parts: Vec<ExprId> = terms.iter().map(|&t| self.directional_memoized(t, field, key)).collect();
+                self.add(&parts)
+            }
+            Node::Mul(factors) => {
+                let mut parts = Vec::new();
+                for i in 0..factors.len() {
+                    let di = self.directional_memoized(factors[i], field, key);
+                    if self.is_zero(di) {
+                        continue;
+                    }
+                    let mut rest: Vec<ExprId> =
+                        factors.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &f)| f).collect();
+                    rest.push(di);
+                    parts.push(self.mul(&rest));
+                }
+                self.add(&parts)
+            }
+            Node::Pow(base, exponent) => {
+                let db = self.directional_memoized(base, field, key);
+                if !field.iter().any(|&(x, _)| self.depends_on(exponent, x)) {
+                    let one = self.one();
+                    let reduced = self.sub(exponent, one);
+                    let p = self.pow(base, reduced);
+                    self.mul(&[exponent, p, db])
+                } else {
+                    let de = self.directional_memoized(exponent, field, key);
+                    let ln = self.call(Func::Ln, base);
+                    let t1 = self.mul2(de, ln);
+                    let inv = self.div(db, base);
+                    let t2 = self.mul2(exponent, inv);
+                    let s = self.add2(t1, t2);
+                    self.mul2(e, s)
+                }
+            }
+            Node::Call(func, arg) => {
+                let da = self.directional_memoized(arg, field, key);
+                let outer = self.derivative_of(func, arg);
+                self.mul2(outer, da)
+            }
+        };
+        self.directional_memo.insert((e, key), d);
+        d
+    }
+
     /// `f'(a)` for a function of the language.
     fn derivative_of(&mut self, func: Func, a: ExprId) -> ExprId {
         let one = self.one();
