@@ -159,5 +159,28 @@ fn paper_lf4_sizes() {
     // two operations in every controller step but costs two here, where the parameters
     // are not fixed (it changes which products are shared).
     // 42 before perfect squares were completed in factoring ((omega1 + omega2)^2).
-    assert!(ops <= 35, "L_f^4 h now takes {ops} operations (was 35)");
+    // 35 before the form was chosen for what it shares with L_f^0..3 h (a larger tree,
+    // 104 nodes against 77, that reuses L_f^2 h's terms).
+    assert!(ops <= 31, "L_f^4 h now takes {ops} operations (was 31)");
+}
+
+/// The stress case's figures (`docs/performance.md`): the two-link arm's L_f^4 y1, L_f^4 y2
+/// and L_u1 L_f^3 y1 as trees, as DAGs and after CSE, and all of the step's Lie
+/// derivatives together. Printed, and pinned so a change that grows them is seen.
+#[test]
+fn two_link_lf4_sizes() {
+    let file = load(&examples_dir().join("two_link_flexible_arm.lie"));
+    let a = analyzed(&file);
+    let ex = &a.model.exprs;
+    let outs = &a.analysis.outputs;
+    for (what, e) in [("L_f^4 y1", outs[0].lf[4]), ("L_f^4 y2", outs[1].lf[4]), ("L_u1 L_f^3 y1", outs[0].lg_lf[0])] {
+        let (tree, dag, ops) = (ex.tree_size(e), ex.dag_size(&[e]), ex.program(&[e]).operation_count());
+        eprintln!("two-link {what}: {tree} tree nodes, {dag} DAG nodes, {ops} operations after CSE");
+    }
+    let mut roots: Vec<ExprId> = outs.iter().flat_map(|o| o.lf.iter().copied()).collect();
+    roots.extend(outs.iter().flat_map(|o| o.lg_lf.iter().copied()));
+    let all = ex.program(&roots).operation_count();
+    eprintln!("two-link: every L_f^k y_i and the decoupling matrix, {all} operations after CSE");
+    // 1692 when each L_f^k was the gradient dotted with f, of f expanded.
+    assert!(all <= 280, "the two-link arm's Lie derivatives now take {all} operations (were 279)");
 }

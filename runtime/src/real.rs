@@ -60,6 +60,9 @@ pub trait Real:
     fn sin(self) -> Self;
     /// Cosine of an angle in radians.
     fn cos(self) -> Self;
+    /// `(sin, cos)` of an angle in radians, with one argument reduction: bit for bit
+    /// what [`Real::sin`] and [`Real::cos`] give.
+    fn sin_cos(self) -> (Self, Self);
     /// Tangent of an angle in radians.
     fn tan(self) -> Self;
     /// `e^x`.
@@ -136,7 +139,7 @@ mod single;
 pub use single::REDUCTION_LIMIT as F32_REDUCTION_LIMIT;
 
 macro_rules! impl_real {
-    ($t:ty, $sin:path, $cos:path, $tan:ident, $exp:ident, $expm1:ident, $ln:ident,
+    ($t:ty, $sin:path, $cos:path, $sin_cos:path, $tan:ident, $exp:ident, $expm1:ident, $ln:ident,
      $sqrt:path, $sinh:ident, $cosh:ident, $tanh:ident, $atan:ident, $fabs:ident,
      $pow:ident, $copysign:ident, $fmin:ident, $fmax:ident) => {
         impl Real for $t {
@@ -161,6 +164,10 @@ macro_rules! impl_real {
             #[inline]
             fn cos(self) -> Self {
                 $cos(self)
+            }
+            #[inline]
+            fn sin_cos(self) -> (Self, Self) {
+                $sin_cos(self)
             }
             #[inline]
             fn tan(self) -> Self {
@@ -242,6 +249,7 @@ impl_real!(
     f32,
     single::sin,
     single::cos,
+    single::sin_cos,
     tanf,
     expf,
     expm1f,
@@ -261,6 +269,7 @@ impl_real!(
     f64,
     libm::sin,
     libm::cos,
+    libm::sincos,
     tan,
     exp,
     expm1,
@@ -294,6 +303,11 @@ pub mod math {
     #[inline]
     pub fn cos<T: Real>(x: T) -> T {
         x.cos()
+    }
+    /// See [`Real::sin_cos`].
+    #[inline]
+    pub fn sin_cos<T: Real>(x: T) -> (T, T) {
+        x.sin_cos()
     }
     /// See [`Real::tan`].
     #[inline]
@@ -411,6 +425,21 @@ mod tests {
     use super::Real;
     use super::math;
     use core::f64::consts::{E, FRAC_PI_4, PI};
+
+    /// The generated code computes sin and cos of one argument with `sin_cos`; the `dsl`
+    /// interpreter calls `libm::sin` and `libm::cos`. They must agree to the bit.
+    #[test]
+    fn sin_cos_is_sin_and_cos_bit_for_bit() {
+        let specials = [0.0, -0.0, 1e-300, 1e-9, 0.785, 2.4, 1e5, 1e22, f64::MAX, f64::NAN, f64::INFINITY];
+        let sample = (0..=u64::MAX).step_by(1 << 44).map(f64::from_bits).chain(specials);
+        let dense = (0..1_000_000).map(|i| (i as f64 - 500_000.0) * 1e-4);
+        for x in sample.chain(dense) {
+            // (`x.sin_cos()` would be std's inherent method, the platform's.)
+            let (s, c) = <f64 as Real>::sin_cos(x);
+            assert_eq!(s.to_bits(), libm::sin(x).to_bits(), "sin at {x:e}");
+            assert_eq!(c.to_bits(), libm::cos(x).to_bits(), "cos at {x:e}");
+        }
+    }
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol

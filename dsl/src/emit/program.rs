@@ -76,6 +76,18 @@ pub fn statements(
     comments: &HashMap<usize, String>,
     emit: &[bool],
 ) -> TokenStream {
+    // sin and cos of one argument come from one `sin_cos` (one argument reduction), at
+    // the first of the two.
+    let mut trig: HashMap<Operand, [Option<usize>; 2]> = HashMap::new();
+    for (i, op) in program.instructions.iter().enumerate() {
+        match *op {
+            Op::Call(Func::Sin, a) if emit[i] => trig.entry(a).or_default()[0] = Some(i),
+            Op::Call(Func::Cos, a) if emit[i] => trig.entry(a).or_default()[1] = Some(i),
+            _ => {}
+        }
+    }
+    let pairs: HashMap<usize, (usize, usize)> =
+        trig.values().filter_map(|&[s, c]| Some((s?, c?))).flat_map(|(s, c)| [(s, (s, c)), (c, (s, c))]).collect();
     let mut out = TokenStream::new();
     for (i, op) in program.instructions.iter().enumerate() {
         if !emit[i] {
@@ -83,6 +95,20 @@ pub fn statements(
         }
         let t = names::temp(i as u32);
         let o = |x: Operand| scope.operand(exprs, x);
+        if let (Some(&(s, c)), Op::Call(_, a)) = (pairs.get(&i), *op) {
+            if i == s.max(c) {
+                continue;
+            }
+            for k in [s, c] {
+                if let Some(text) = comments.get(&k) {
+                    let text = format!(" {text}");
+                    out.extend(quote!(#[comment = #text]));
+                }
+            }
+            let (ts, tc, a) = (names::temp(s as u32), names::temp(c as u32), o(a));
+            out.extend(quote!(let (#ts, #tc): (T, T) = ::liectl_runtime::math::sin_cos(#a);));
+            continue;
+        }
         let value = match *op {
             Op::Add(a, b) => {
                 let (a, b) = (o(a), o(b));

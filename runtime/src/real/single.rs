@@ -125,6 +125,24 @@ pub fn cos(x: f32) -> f32 {
     }
 }
 
+/// `(sin x, cos x)` with one reduction: the same bits as [`sin`] and [`cos`].
+#[inline]
+pub fn sin_cos(x: f32) -> (f32, f32) {
+    let magnitude = libm::fabsf(x);
+    if !(magnitude <= REDUCTION_LIMIT) {
+        return (far_sin(x), far_cos(x));
+    }
+    let (r, quadrant) = reduce(x);
+    let (s, c) = (sin_kernel(r), cos_kernel(r));
+    let (s, c) = match quadrant {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    };
+    (if magnitude < TINY { x } else { s }, c)
+}
+
 /// Square root (NaN for `x < 0`), correctly rounded.
 #[inline]
 pub fn sqrt(x: f32) -> f32 {
@@ -220,6 +238,17 @@ mod tests {
                 let (worst, at) = worst(f, reference, centre - 1000..=last);
                 assert!(worst < BOUND, "{name}: relative error {worst:e} at {at:e} (k = {k})");
             }
+        }
+    }
+
+    #[test]
+    fn sin_cos_is_sin_and_cos_bit_for_bit() {
+        let specials = [0.0, -0.0, 1e-30, -1e-30, TINY, REDUCTION_LIMIT, 1e6, f32::NAN, f32::INFINITY];
+        let sample = (0..=u32::MAX).step_by(4099).map(f32::from_bits).chain(specials);
+        for x in sample {
+            let (s, c) = sin_cos(x);
+            assert_eq!(s.to_bits(), sin(x).to_bits(), "sin at {x:e}");
+            assert_eq!(c.to_bits(), cos(x).to_bits(), "cos at {x:e}");
         }
     }
 
