@@ -1,7 +1,7 @@
-//! Symbolic differentiation, memoized per (expression, symbol).
-//!
-//! Results are built with the canonical constructors and then expanded, so derivatives of
-//! expanded expressions stay expanded and like terms cancel as they appear.
+//! Symbolic differentiation: partial derivatives, memoized per (expression, symbol), and
+//! derivatives along a vector field taken forward, memoized per (expression, field). Both
+//! apply the same rules ([`Exprs::chain_rule`]) through the canonical constructors, so
+//! like terms cancel as they appear.
 
 use super::expr::{ExprId, Exprs, Func, Node, SymbolId};
 use super::number::Number;
@@ -15,60 +15,12 @@ impl Exprs {
         if let Some(&d) = self.diff_memo.get(&(e, x)) {
             return d;
         }
-        let d = match self.node(e).clone() {
-            Node::Num(_) | Node::Pi => self.zero(),
-            Node::Sym(s) => {
-                if s == x {
-                    self.one()
-                } else {
-                    self.zero()
-                }
-            }
-            Node::Add(terms) => {
-                let parts: Vec<ExprId> = terms.iter().map(|&t| self.diff(t, x)).collect();
-                self.add(&parts)
-            }
-            Node::Mul(factors) => {
-                // Product rule: sum over i of f_i' * (product of the others).
-                let mut parts = Vec::new();
-                for i in 0..factors.len() {
-                    let di = self.diff(factors[i], x);
-                    if self.is_zero(di) {
-                        continue;
-                    }
-                    let mut rest: Vec<ExprId> =
-                        factors.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &f)| f).collect();
-                    rest.push(di);
-                    parts.push(self.mul(&rest));
-                }
-                self.add(&parts)
-            }
-            Node::Pow(base, exponent) => {
-                if !self.depends_on(exponent, x) {
-                    // (b^n)' = n * b^(n-1) * b'
-                    let one = self.one();
-                    let reduced = self.sub(exponent, one);
-                    let p = self.pow(base, reduced);
-                    let db = self.diff(base, x);
-                    self.mul(&[exponent, p, db])
-                } else {
-                    // (b^e)' = b^e * (e' * ln(b) + e * b' / b)
-                    let de = self.diff(exponent, x);
-                    let ln = self.call(Func::Ln, base);
-                    let db = self.diff(base, x);
-                    let t1 = self.mul2(de, ln);
-                    let inv = self.div(db, base);
-                    let t2 = self.mul2(exponent, inv);
-                    let s = self.add2(t1, t2);
-                    self.mul2(e, s)
-                }
-            }
-            Node::Call(func, arg) => {
-                let da = self.diff(arg, x);
-                let outer = self.derivative_of(func, arg);
-                self.mul2(outer, da)
-            }
-        };
+        let d = self.chain_rule(
+            e,
+            &|ex, s| if s == x { ex.one() } else { ex.zero() },
+            &|ex, t| ex.depends_on(t, x),
+            &mut |ex, t| ex.diff(t, x),
+        );
         self.diff_memo.insert((e, x), d);
         d
     }
@@ -93,17 +45,38 @@ impl Exprs {
         if let Some(&d) = self.directional_memo.get(&(e, key)) {
             return d;
         }
-        let d = match self.node(e).clone() {
+        let d = self.chain_rule(
+            e,
+            &|ex, s| field.iter().find(|&&(x, _)| x == s).map(|&(_, v)| v).unwrap_or_else(|| ex.zero()),
+            &|ex, t| field.iter().any(|&(x, _)| ex.depends_on(t, x)),
+            &mut |ex, t| ex.directional_memoized(t, field, key),
+        );
+        self.directional_memo.insert((e, key), d);
+        d
+    }
+
+    /// One step of differentiation at the node `e`, whatever is differentiated: `leaf` is
+    /// a symbol's derivative, `depends` whether an expression can have a nonzero one, and
+    /// `inner` the derivative of a child (recursing, memoized by the caller).
+    fn chain_rule(
+        &mut self,
+        e: ExprId,
+        leaf: &dyn Fn(&mut Exprs, SymbolId) -> ExprId,
+        depends: &dyn Fn(&Exprs, ExprId) -> bool,
+        inner: &mut dyn FnMut(&mut Exprs, ExprId) -> ExprId,
+    ) -> ExprId {
+        match self.node(e).clone() {
             Node::Num(_) | Node::Pi => self.zero(),
-            Node::Sym(s) => field.iter().find(|&&(x, _)| x == s).map(|&(_, v)| v).unwrap_or_else(|| self.zero()),
+            Node::Sym(s) => leaf(self, s),
             Node::Add(terms) => {
-                let parts: Vec<ExprId> = terms.iter().map(|&t| self.directional_memoized(t, field, key)).collect();
+                let parts: Vec<ExprId> = terms.iter().map(|&t| inner(self, t)).collect();
                 self.add(&parts)
             }
             Node::Mul(factors) => {
+                // Product rule: sum over i of f_i' * (product of the others).
                 let mut parts = Vec::new();
                 for i in 0..factors.len() {
-                    let di = self.directional_memoized(factors[i], field, key);
+                    let di = inner(self, factors[i]);
                     if self.is_zero(di) {
                         continue;
                     }
@@ -115,15 +88,18 @@ impl Exprs {
                 self.add(&parts)
             }
             Node::Pow(base, exponent) => {
-                let db = self.directional_memoized(base, field, key);
-                if !field.iter().any(|&(x, _)| self.depends_on(exponent, x)) {
+                if !depends(self, exponent) {
+                    // (b^n)' = n * b^(n-1) * b'
                     let one = self.one();
                     let reduced = self.sub(exponent, one);
                     let p = self.pow(base, reduced);
+                    let db = inner(self, base);
                     self.mul(&[exponent, p, db])
                 } else {
-                    let de = self.directional_memoized(exponent, field, key);
+                    // (b^e)' = b^e * (e' * ln(b) + e * b' / b)
+                    let de = inner(self, exponent);
                     let ln = self.call(Func::Ln, base);
+                    let db = inner(self, base);
                     let t1 = self.mul2(de, ln);
                     let inv = self.div(db, base);
                     let t2 = self.mul2(exponent, inv);
@@ -132,13 +108,11 @@ impl Exprs {
                 }
             }
             Node::Call(func, arg) => {
-                let da = self.directional_memoized(arg, field, key);
+                let da = inner(self, arg);
                 let outer = self.derivative_of(func, arg);
                 self.mul2(outer, da)
             }
-        };
-        self.directional_memo.insert((e, key), d);
-        d
+        }
     }
 
     /// `f'(a)` for a function of the language.
