@@ -18,8 +18,8 @@ const ZERO_CHECK_POINTS: usize = 48;
 const SEARCH_POINTS: usize = 4096;
 /// The largest expression (as a tree) whose expanded and factored forms are tried. Past
 /// this, expanding costs more than it can win back: no example's operation count changes
-/// with the limit anywhere from 300 to unlimited, while the two-link arm's L_f^4 (forms
-/// of many thousand tree nodes) took most of `model!`'s second expanding.
+/// with the limit anywhere from 300 to unlimited, while expanding the two-link arm's
+/// L_f^3 and L_f^4 (trees of thousands of nodes) was most of `model!`'s 0.78 s.
 pub const EXPAND_LIMIT: u64 = 1000;
 /// The half-width of the interval searched for a state with no declared or given range.
 pub const DEFAULT_HALF_WIDTH: f64 = 10.0;
@@ -167,9 +167,9 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
 
 /// The Lie derivative of `phi` along the vector field `field` (one entry per state), in
 /// whichever of its canonical forms, as built or expanded, is cheaper to compute next to
-/// `context` (the expressions the same program computes anyway: the dynamics, the lower
-/// derivatives), so a form that reuses their subexpressions wins over one that is smaller
-/// on its own but recomputes them.
+/// `context` (the expressions the same program computes anyway: the lower derivatives),
+/// so a form that reuses their subexpressions wins over one that is smaller on its own
+/// but recomputes them.
 ///
 /// Expanding makes every cancellation show (the paper's `L_g L_f^3 h` collapses to a
 /// constant), but multiplies out products of sums, which for a model with several
