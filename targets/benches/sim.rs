@@ -47,7 +47,7 @@ fn generated(name: &str) -> Box<dyn SimController> {
 /// The 18 s run with the interpreted controller (what `liectl sim` does).
 #[divan::bench(args = CONTROLLERS, sample_count = 10, sample_size = 1)]
 fn interpreted(bencher: divan::Bencher, name: &str) {
-    let (compiled, mut sim) = setup();
+    let (compiled, sim) = setup();
     let mut controller = Interpreted::new(&compiled, name).expect("a paper controller");
     bencher.bench_local(|| divan::black_box(sim.run(&mut controller).summary.isi));
 }
@@ -55,7 +55,7 @@ fn interpreted(bencher: divan::Bencher, name: &str) {
 /// The 18 s run with the controller's generated code.
 #[divan::bench(args = CONTROLLERS, sample_count = 10, sample_size = 1)]
 fn generated_code(bencher: divan::Bencher, name: &str) {
-    let (_, mut sim) = setup();
+    let (_, sim) = setup();
     let mut controller = generated(name);
     bencher.bench_local(|| divan::black_box(sim.run(controller.as_mut()).summary.isi));
 }
@@ -64,7 +64,7 @@ fn generated_code(bencher: divan::Bencher, name: &str) {
 /// evaluations of f and g).
 #[divan::bench(sample_count = 10, sample_size = 1)]
 fn plant_only(bencher: divan::Bencher) {
-    let (_, mut sim) = setup();
+    let (_, sim) = setup();
     let mut controller = liectl_targets::sim::ZeroController;
     bencher.bench_local(|| divan::black_box(sim.run(&mut controller).summary.isi));
 }
@@ -74,7 +74,7 @@ fn plant_only(bencher: divan::Bencher) {
 #[divan::bench(sample_count = 5, sample_size = 1)]
 fn all_five_from_the_model_text(bencher: divan::Bencher) {
     bencher.bench_local(|| {
-        let (compiled, mut sim) = setup();
+        let (compiled, sim) = setup();
         let mut total = 0.0;
         for name in CONTROLLERS {
             let mut c = Interpreted::new(&compiled, name).expect("a paper controller");
@@ -84,11 +84,21 @@ fn all_five_from_the_model_text(bencher: divan::Bencher) {
     });
 }
 
-/// The same, the five runs side by side on the machine's cores (`Simulation::run_all`),
-/// as `liectl sim --controller all` does.
+/// The same, the five runs side by side on the machine's cores (`Simulation::run_all`: a
+/// group of runs per core, each group in lockstep), as `liectl sim --controller all` does.
 #[divan::bench(sample_count = 5, sample_size = 1)]
 fn all_five_from_the_model_text_on_every_core(bencher: divan::Bencher) {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    all_five_with_run_all(bencher, cores);
+}
+
+/// The five in lockstep on one thread (4 + 1 runs).
+#[divan::bench(sample_count = 5, sample_size = 1)]
+fn all_five_from_the_model_text_in_lockstep_on_one_core(bencher: divan::Bencher) {
+    all_five_with_run_all(bencher, 1);
+}
+
+fn all_five_with_run_all(bencher: divan::Bencher, cores: usize) {
     bencher.bench_local(|| {
         let (compiled, sim) = setup();
         let names: Vec<String> = CONTROLLERS.map(String::from).into();

@@ -112,24 +112,31 @@ fn the_pendulum_perturbs_the_linearized_arm() {
 #[test]
 fn runs_side_by_side_are_the_runs_one_after_the_other() {
     // `liectl sim --controller all` runs the controllers on the machine's cores, each
-    // thread on its own copy of the plant: every trace must be the sequential one, bit for
-    // bit, and in the controllers' order.
+    // thread integrating its group of runs in lockstep (the plants as lanes of one tape):
+    // every trace must be the sequential one, bit for bit, and in the controllers' order,
+    // whatever the grouping (6 runs: 4 + 2 lanes on one thread, 3 + 3 on two, 2 + 2 + 2
+    // on four), with and without disturbances.
     let path = example("flexible_joint.lie");
     let file = SourceFile::read(&path).unwrap();
     let compiled = liectl_dsl::compile(&file, &Default::default()).unwrap_or_else(|_| panic!("compiles"));
-    let mut sim = shipped_scenario(&compiled.analyzed, "paper.toml");
-    sim.scenario.samples = 3000;
-    let names: Vec<String> = ["fl", "ifl", "sm", "ism", "pid", "zero"].map(String::from).into();
-    let mut controllers = liectl_targets::sim::controllers_for(&compiled, &names).unwrap();
-    let sequential: Vec<_> = controllers.iter_mut().map(|c| sim.run(c.as_mut())).collect();
-    for threads in [1, 2, 4] {
-        let parallel = sim.run_all(&mut controllers, threads);
-        assert_eq!(parallel.len(), names.len());
-        for (p, s) in parallel.iter().zip(&sequential) {
-            assert_eq!(p.controller, s.controller);
-            assert_eq!(p.summary.isi.to_bits(), s.summary.isi.to_bits(), "{} with {threads} threads", p.controller);
-            assert_eq!(p.states, s.states, "{} with {threads} threads", p.controller);
-            assert_eq!(p.inputs, s.inputs);
+    for scenario in ["paper.toml", "paper-perturbed.toml"] {
+        let mut sim = shipped_scenario(&compiled.analyzed, scenario);
+        sim.scenario.samples = 3000;
+        let names: Vec<String> = ["fl", "ifl", "sm", "ism", "pid", "zero"].map(String::from).into();
+        let mut controllers = liectl_targets::sim::controllers_for(&compiled, &names).unwrap();
+        let sequential: Vec<_> = controllers.iter_mut().map(|c| sim.run(c.as_mut())).collect();
+        for threads in [1, 2, 4] {
+            let parallel = sim.run_all(&mut controllers, threads);
+            assert_eq!(parallel.len(), names.len());
+            for (p, s) in parallel.iter().zip(&sequential) {
+                let what = format!("{} with {threads} threads, {scenario}", p.controller);
+                assert_eq!(p.controller, s.controller);
+                assert_eq!(p.summary.isi.to_bits(), s.summary.isi.to_bits(), "{what}");
+                assert_eq!(p.states, s.states, "{what}");
+                assert_eq!(p.inputs, s.inputs, "{what}");
+                assert_eq!(p.outputs, s.outputs, "{what}");
+                assert_eq!(p.summary.status, s.summary.status, "{what}");
+            }
         }
     }
 }

@@ -89,7 +89,7 @@ fn the_input_is_held_over_each_sample() {
     // zero-order-hold discretization, not the continuous e^(-t).
     let analyzed = analyzed_text("int.lie", "model int\nstate x\ninput u\nder(x) = u\noutput y = x\n");
     let scenario = "duration = 2.0\nsample_time = 0.1\nsubsteps = 3\n[initial]\nx = 1.0\n[reference.y]\nstart = 0.0\n";
-    let mut sim = simulation(&analyzed, scenario, &root()).unwrap_or_else(|e| panic!("{}", e.render_plain()));
+    let sim = simulation(&analyzed, scenario, &root()).unwrap_or_else(|e| panic!("{}", e.render_plain()));
     let trace = sim.run(&mut Proportional);
     assert_eq!(trace.time.len(), 21);
     for (k, (&x, &u)) in trace.states[0].iter().zip(&trace.inputs[0]).enumerate() {

@@ -209,6 +209,32 @@ impl Tape {
         run_code(&self.varying, registers);
     }
 
+    /// [`run`](Self::run) on `L` register files at once, interleaved register by register
+    /// (`registers[r][lane]`, made with [`lanes`](Self::lanes)): one dispatch per
+    /// instruction for all the lanes, whose dependency chains are independent and so
+    /// overlap. Each lane computes, bit for bit, what `run` computes on its own file.
+    #[inline]
+    pub fn run_lanes<const L: usize>(&self, registers: &mut [[f64; L]]) {
+        // A small file is indexed by `u8`, without bounds checks (as in `run_code`).
+        if let Ok(r) = <&mut [[f64; L]; SMALL]>::try_from(&mut *registers) {
+            for ins in &self.varying {
+                let (a, b) = (r[ins.a as u8 as usize], r[ins.b as u8 as usize]);
+                r[ins.dst as u8 as usize] = apply_lanes(ins.opcode, a, b);
+            }
+            return;
+        }
+        for ins in &self.varying {
+            let (a, b) = (registers[ins.a as usize], registers[ins.b as usize]);
+            registers[ins.dst as usize] = apply_lanes(ins.opcode, a, b);
+        }
+    }
+
+    /// `L` copies of `registers` (a file set up for this tape), interleaved for
+    /// [`run_lanes`](Self::run_lanes).
+    pub fn lanes<const L: usize>(registers: &[f64]) -> Vec<[f64; L]> {
+        registers.iter().map(|&v| [v; L]).collect()
+    }
+
     /// Both parts, in order.
     pub fn eval(&self, registers: &mut [f64]) {
         self.run_invariant(registers);
@@ -317,6 +343,22 @@ fn apply(opcode: Opcode, a: f64, b: f64) -> f64 {
     }
 }
 
+/// [`apply`] on every lane, the operation chosen once. (Plain loops: `array::from_fn`'s
+/// closure is not inlined, a call per lane.)
+#[inline(always)]
+fn apply_lanes<const L: usize>(opcode: Opcode, a: [f64; L], b: [f64; L]) -> [f64; L] {
+    let mut out = [0.0; L];
+    match opcode {
+        Opcode::Add => (0..L).for_each(|l| out[l] = a[l] + b[l]),
+        Opcode::Sub => (0..L).for_each(|l| out[l] = a[l] - b[l]),
+        Opcode::Mul => (0..L).for_each(|l| out[l] = a[l] * b[l]),
+        Opcode::Div => (0..L).for_each(|l| out[l] = a[l] / b[l]),
+        Opcode::Neg => (0..L).for_each(|l| out[l] = -a[l]),
+        other => (0..L).for_each(|l| out[l] = apply(other, a[l], b[l])),
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -351,6 +393,27 @@ mod tests {
         tape.run(&mut r);
         for (i, e) in expected.iter().enumerate() {
             assert_eq!(e.to_bits(), tape.output(&r, i).to_bits(), "{texts:?} output {i}");
+        }
+        // Three lanes, each with its own symbols (every symbol varying): each gives the
+        // bits a tape of its own gives.
+        let tape = Tape::new(&p);
+        let values = |lane: usize| -> Vec<f64> { symbols.iter().map(|v| v * (1.0 - 0.5 * lane as f64)).collect() };
+        let mut lanes = Tape::lanes::<3>(&tape.registers());
+        for lane in 0..3 {
+            let mut one = tape.registers();
+            tape.set_symbols(&mut one, &values(lane));
+            for (reg, v) in one.iter().enumerate() {
+                lanes[reg][lane] = *v;
+            }
+        }
+        tape.run_lanes(&mut lanes);
+        for lane in 0..3 {
+            let mut alone = vec![0.0; texts.len()];
+            tape.eval_into(&values(lane), &mut Vec::new(), &mut alone);
+            for (i, e) in alone.iter().enumerate() {
+                let got = lanes[tape.output_registers()[i] as usize][lane];
+                assert_eq!(e.to_bits(), got.to_bits(), "{texts:?} output {i}, lane {lane}");
+            }
         }
     }
 

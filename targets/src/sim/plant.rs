@@ -59,6 +59,14 @@ pub struct Plant {
     operation_count: usize,
 }
 
+/// The evaluation state of `L` copies of a plant run in lockstep: the tape's registers,
+/// lane by lane within each register, and the RK4 stages (`k[s][i][lane]`).
+#[derive(Clone, Debug)]
+pub struct Lanes<const L: usize> {
+    registers: Vec<[f64; L]>,
+    k: [Vec<[f64; L]>; 4],
+}
+
 impl Plant {
     /// Compiles `model`'s `f` and `g` (and its outputs) with the file's parameter values,
     /// overridden by `params` (name, value); unknown names are the caller's to reject.
@@ -186,6 +194,93 @@ impl Plant {
             }
             *out = v;
         }
+    }
+
+    /// `L` copies of this plant's evaluation state, to integrate `L` runs in lockstep with
+    /// [`advance_lanes`](Self::advance_lanes).
+    pub fn lanes<const L: usize>(&self) -> Lanes<L> {
+        let n = self.states;
+        Lanes { registers: Tape::lanes(&self.registers), k: std::array::from_fn(|_| vec![[0.0; L]; n]) }
+    }
+
+    /// [`stage_derivative`](Self::stage_derivative) on every lane: `x[i][lane]`, the
+    /// disturbances shared.
+    #[inline]
+    fn stage_derivative_lanes<const L: usize>(
+        &self,
+        r: &mut [[f64; L]],
+        x: &[[f64; L]],
+        step: Option<(f64, &[[f64; L]])>,
+        u: &[[f64; L]],
+        d: &[f64],
+        dx: &mut [[f64; L]],
+    ) {
+        match step {
+            None => {
+                for &(i, reg) in &self.state_registers {
+                    r[reg] = x[i];
+                }
+            }
+            Some((scale, k)) => {
+                for &(i, reg) in &self.state_registers {
+                    for l in 0..L {
+                        r[reg][l] = x[i][l] + scale * k[i][l];
+                    }
+                }
+            }
+        }
+        for &(i, reg) in &self.disturbance_registers {
+            r[reg] = [d[i]; L];
+        }
+        self.tape.run_lanes(r);
+        let n = self.states;
+        for (i, out) in dx.iter_mut().enumerate().take(n) {
+            *out = r[self.f_registers[i]];
+            for (j, uj) in u.iter().enumerate().take(self.inputs) {
+                let g = r[self.g_registers[n * j + i]];
+                for l in 0..L {
+                    out[l] += g[l] * uj[l];
+                }
+            }
+        }
+    }
+
+    /// [`advance`](Self::advance) on `L` runs at once (`x[i][lane]`, `u[j][lane]`), the
+    /// disturbances evaluated once per stage time for all of them: each lane's state
+    /// ends, bit for bit, where `advance` takes it.
+    #[allow(clippy::too_many_arguments)]
+    pub fn advance_lanes<const L: usize>(
+        &mut self,
+        lanes: &mut Lanes<L>,
+        t: f64,
+        dt: f64,
+        substeps: usize,
+        x: &mut [[f64; L]],
+        u: &[[f64; L]],
+        disturbance: &mut impl FnMut(f64, &mut [f64]),
+    ) {
+        let substeps = substeps.max(1);
+        let h = dt / substeps as f64;
+        let mut d = std::mem::take(&mut self.disturbances);
+        let Lanes { registers: r, k: [k1, k2, k3, k4] } = lanes;
+        for step in 0..substeps {
+            let t = t + step as f64 * h;
+            let half = 0.5 * h;
+            disturbance(t, &mut d);
+            self.stage_derivative_lanes(r, x, None, u, &d, k1);
+            disturbance(t + half, &mut d);
+            self.stage_derivative_lanes(r, x, Some((half, k1)), u, &d, k2);
+            self.stage_derivative_lanes(r, x, Some((half, k2)), u, &d, k3);
+            disturbance(t + h, &mut d);
+            self.stage_derivative_lanes(r, x, Some((h, k3)), u, &d, k4);
+            let sixth = h / 6.0;
+            for i in 0..self.states {
+                for l in 0..L {
+                    x[i][l] += sixth * (k1[i][l] + 2.0 * k2[i][l] + 2.0 * k3[i][l] + k4[i][l]);
+                }
+            }
+        }
+        self.disturbances = d;
     }
 
     /// The outputs `h_i(x)` in model order (the program reads states and parameters only).

@@ -181,27 +181,32 @@ impl Simulation {
         self.relative_degrees.iter().map(|r| r + 1).sum()
     }
 
-    /// Runs the scenario with each of `controllers`, on up to `threads` cores side by side
-    /// (each thread on its own copy of the plant, taking the next controller not yet run):
-    /// the traces in the controllers' order, each the same, bit for bit, as [`run`](Self::run)
-    /// gives.
+    /// Runs the scenario with each of `controllers`, on up to `threads` cores side by side:
+    /// the controllers are split into one group per thread, and each group runs in
+    /// lockstep (up to [`MAX_LANES`] runs whose plants are integrated as the lanes of one
+    /// tape, [`Plant::advance_lanes`]). The traces come in the controllers' order, each the
+    /// same, bit for bit, as [`run`](Self::run) gives.
     pub fn run_all(&self, controllers: &mut [Box<dyn SimController>], threads: usize) -> Vec<Trace> {
         let threads = threads.clamp(1, controllers.len().max(1));
-        if threads == 1 {
-            let mut sim = self.clone();
-            return controllers.iter_mut().map(|c| sim.run(c.as_mut())).collect();
+        // Even groups, one per thread, each split again past MAX_LANES.
+        let per_thread = controllers.len().div_ceil(threads).max(1);
+        let mut groups: Vec<&mut [Box<dyn SimController>]> = Vec::new();
+        for chunk in controllers.chunks_mut(per_thread) {
+            groups.extend(chunk.chunks_mut(MAX_LANES));
         }
-        let work = std::sync::Mutex::new(controllers.iter_mut().enumerate());
-        let mut traces: Vec<(usize, Trace)> = std::thread::scope(|scope| {
+        if threads == 1 {
+            return groups.into_iter().flat_map(|g| self.run_group(g)).collect();
+        }
+        let work = std::sync::Mutex::new(groups.into_iter().enumerate());
+        let mut traces: Vec<(usize, Vec<Trace>)> = std::thread::scope(|scope| {
             let workers: Vec<_> = (0..threads)
                 .map(|_| {
                     scope.spawn(|| {
-                        let mut sim = self.clone();
                         let mut done = Vec::new();
                         loop {
                             let next = work.lock().unwrap_or_else(|e| e.into_inner()).next();
-                            let Some((index, controller)) = next else { break done };
-                            done.push((index, sim.run(controller.as_mut())));
+                            let Some((index, group)) = next else { break done };
+                            done.push((index, self.run_group(group)));
                         }
                     })
                 })
@@ -209,25 +214,133 @@ impl Simulation {
             workers.into_iter().flat_map(|w| w.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
         });
         traces.sort_by_key(|(i, _)| *i);
-        traces.into_iter().map(|(_, t)| t).collect()
+        traces.into_iter().flat_map(|(_, t)| t).collect()
+    }
+
+    /// Up to [`MAX_LANES`] runs in lockstep.
+    fn run_group(&self, group: &mut [Box<dyn SimController>]) -> Vec<Trace> {
+        let mut controllers: Vec<&mut (dyn SimController + 'static)> = group.iter_mut().map(|c| c.as_mut()).collect();
+        match controllers.len() {
+            0 => Vec::new(),
+            1 => vec![self.run(controllers[0])],
+            2 => self.run_lockstep::<2>(&mut controllers),
+            3 => self.run_lockstep::<3>(&mut controllers),
+            _ => self.run_lockstep::<MAX_LANES>(&mut controllers),
+        }
     }
 
     /// Runs the scenario with `controller` (reset first).
-    pub fn run(&mut self, controller: &mut dyn SimController) -> Trace {
+    pub fn run(&self, controller: &mut dyn SimController) -> Trace {
         let sc = &self.scenario;
+        let mut plant = self.plant.clone();
+        let mut lane = Lane::start(self, controller);
+        let mut buffer = [0.0f64; DISTURBANCE_BUFFER];
+        let mut disturbance = |t: f64, d: &mut [f64]| write_disturbances(sc, &mut buffer, t, d);
+        for k in 0..=sc.samples {
+            lane.sample(self, &mut plant, k);
+            if k == sc.samples {
+                break;
+            }
+            let t = k as f64 * sc.sample_time;
+            plant.advance(t, sc.sample_time, sc.substeps, &mut lane.x, &lane.u_plant, &mut disturbance);
+            if !lane.advanced(t + sc.sample_time) {
+                break;
+            }
+        }
+        lane.finish(self)
+    }
+
+    /// `L` runs in lockstep: each sample, every run still going samples and steps its
+    /// controller, then all the plants advance together as lanes (a run that diverged
+    /// stops there, as [`run`](Self::run) does; its lane keeps being computed, unread).
+    fn run_lockstep<const L: usize>(&self, controllers: &mut [&mut (dyn SimController + 'static)]) -> Vec<Trace> {
+        let sc = &self.scenario;
+        let mut plant = self.plant.clone();
+        let mut group = plant.lanes::<L>();
+        let mut lanes: Vec<Lane> = controllers.iter_mut().map(|c| Lane::start(self, &mut **c)).collect();
+        let (n, m) = (plant.states(), plant.inputs());
+        let mut x = vec![[0.0; L]; n];
+        let mut u = vec![[0.0; L]; m];
+        let mut buffer = [0.0f64; DISTURBANCE_BUFFER];
+        let mut disturbance = |t: f64, d: &mut [f64]| write_disturbances(sc, &mut buffer, t, d);
+        for k in 0..=sc.samples {
+            for lane in lanes.iter_mut().filter(|l| !l.stopped) {
+                lane.sample(self, &mut plant, k);
+            }
+            if k == sc.samples || lanes.iter().all(|l| l.stopped) {
+                break;
+            }
+            for (l, lane) in lanes.iter().enumerate() {
+                (0..n).for_each(|i| x[i][l] = lane.x[i]);
+                (0..m).for_each(|j| u[j][l] = lane.u_plant[j]);
+            }
+            let t = k as f64 * sc.sample_time;
+            plant.advance_lanes(&mut group, t, sc.sample_time, sc.substeps, &mut x, &u, &mut disturbance);
+            for (l, lane) in lanes.iter_mut().enumerate().filter(|(_, l)| !l.stopped) {
+                (0..n).for_each(|i| lane.x[i] = x[i][l]);
+                lane.advanced(t + sc.sample_time);
+            }
+        }
+        lanes.into_iter().map(|l| l.finish(self)).collect()
+    }
+}
+
+/// The most runs [`Simulation::run_all`] integrates in lockstep on one thread.
+pub const MAX_LANES: usize = 4;
+
+/// Room for one disturbance profile's values (a value and its derivatives).
+const DISTURBANCE_BUFFER: usize = 2 * liectl_runtime::trajectory::MAX_SMOOTHNESS + 2;
+
+/// Writes every disturbance at time `t` into `d` (by plant disturbance index).
+fn write_disturbances(sc: &Scenario, buffer: &mut [f64; DISTURBANCE_BUFFER], t: f64, d: &mut [f64]) {
+    for drive in &sc.disturbances {
+        let out = &mut buffer[..drive.targets.len()];
+        drive.profile.eval(t, out);
+        for (&target, &v) in drive.targets.iter().zip(out.iter()) {
+            d[target] = v;
+        }
+    }
+}
+
+/// One run in progress: its controller, its buffers (allocated once, in
+/// [`Lane::start`]), the plant's state and its trace so far.
+struct Lane<'c> {
+    controller: &'c mut dyn SimController,
+    trace: Trace,
+    /// The plant's state (plant order).
+    x: Vec<f64>,
+    x_true: Vec<f64>,
+    x_seen: Vec<f64>,
+    reference: Vec<f64>,
+    u_command: Vec<f64>,
+    u_applied: Vec<f64>,
+    /// The input the plant sees (plant order).
+    u_plant: Vec<f64>,
+    isi: Vec<Isi<f64>>,
+    max_error: Vec<f64>,
+    peak: Vec<f64>,
+    saturated: Vec<usize>,
+    clamped: Vec<bool>,
+    status: Status,
+    sensors: Sensors,
+    actuators: Actuators,
+    /// The plant's state stopped being finite: nothing more is recorded.
+    stopped: bool,
+}
+
+impl<'c> Lane<'c> {
+    fn start(sim: &Simulation, controller: &'c mut dyn SimController) -> Lane<'c> {
+        let sc = &sim.scenario;
         let rows = sc.samples + 1;
-        let dt = sc.sample_time;
-        let n_ctrl = self.state_map.len();
-        let n_in = self.input_map.len();
-        let n_out = self.output_map.len();
+        let (n_ctrl, n_in, n_out) = (sim.state_map.len(), sim.input_map.len(), sim.output_map.len());
         let column = || Vec::with_capacity(rows);
-        let mut trace = Trace {
+        let trace = Trace {
             controller: controller.name().to_string(),
             time: column(),
             references: (0..n_out).map(|_| column()).collect(),
             outputs: (0..n_out).map(|_| column()).collect(),
             inputs: (0..n_in).map(|_| column()).collect(),
-            states: (0..self.plant.states()).map(|_| column()).collect(),
+            states: (0..sim.plant.states()).map(|_| column()).collect(),
             isi: column(),
             log: Vec::new(),
             summary: Summary {
@@ -241,116 +354,123 @@ impl Simulation {
                 inputs: Vec::new(),
             },
         };
-
-        // Buffers, allocated once.
-        let mut x = sc.initial.clone();
-        let mut x_true = vec![0.0; n_ctrl];
-        let mut x_seen = vec![0.0; n_ctrl];
-        let mut reference = vec![0.0; self.reference_len()];
-        let mut u_command = vec![0.0; n_in];
-        let mut u_applied = vec![0.0; n_in];
-        let mut u_plant = vec![0.0; self.plant.inputs()];
-        let mut isi: Vec<Isi<f64>> = vec![Isi::new(); n_out];
-        let mut max_error = vec![0.0f64; n_out];
-        let mut peak = vec![0.0f64; n_in];
-        let mut saturated = vec![0usize; n_in];
-        let mut clamped = vec![false; n_in];
-        let mut status = Status::empty();
+        let x = sc.initial.clone();
+        let x_true: Vec<f64> = sim.state_map.iter().map(|&p| x[p]).collect();
         let mut sensors = Sensors::new(&sc.sensing);
-        let actuators = Actuators::new(&sc.actuators);
-        let mut derivative_buffer = [0.0f64; 2 * liectl_runtime::trajectory::MAX_SMOOTHNESS + 2];
-        let disturbances = &sc.disturbances;
-        let mut disturbance = |t: f64, d: &mut [f64]| {
-            for drive in disturbances {
-                let out = &mut derivative_buffer[..drive.targets.len()];
-                drive.profile.eval(t, out);
-                for (&target, &v) in drive.targets.iter().zip(out.iter()) {
-                    d[target] = v;
-                }
-            }
-        };
-
         controller.reset();
-        for (i, &p) in self.state_map.iter().enumerate() {
-            x_true[i] = x[p];
-        }
         sensors.reset(&x_true);
+        Lane {
+            controller,
+            trace,
+            x,
+            x_true,
+            x_seen: vec![0.0; n_ctrl],
+            reference: vec![0.0; sim.reference_len()],
+            u_command: vec![0.0; n_in],
+            u_applied: vec![0.0; n_in],
+            u_plant: vec![0.0; sim.plant.inputs()],
+            isi: vec![Isi::new(); n_out],
+            max_error: vec![0.0; n_out],
+            peak: vec![0.0; n_in],
+            saturated: vec![0; n_in],
+            clamped: vec![false; n_in],
+            status: Status::empty(),
+            sensors,
+            actuators: Actuators::new(&sc.actuators),
+            stopped: false,
+        }
+    }
 
-        for k in 0..rows {
-            let t = k as f64 * dt;
-            for (i, &p) in self.state_map.iter().enumerate() {
-                x_true[i] = x[p];
-            }
-            status |= sensors.measure(&x_true, dt, k == 0, &mut x_seen);
-            let mut offset = 0;
-            for (r, &degree) in sc.references.iter().zip(&self.relative_degrees) {
-                status |= r.profile.eval(t, &mut reference[offset..offset + degree + 1]);
-                offset += degree + 1;
-            }
-            status |= controller.step(&x_seen, &reference, dt, &mut u_command);
-            status |= actuators.apply(&u_command, &mut u_applied, &mut clamped);
-            for (j, &applied) in u_applied.iter().enumerate() {
-                saturated[j] += usize::from(clamped[j]);
-                u_plant[self.input_map[j]] = applied;
-                peak[j] = peak[j].max(applied.abs());
-            }
-            if k == 0 {
-                trace.log = controller.log().iter().map(|(name, _)| (name.to_string(), column())).collect();
-            }
-            for ((_, values), (_, v)) in trace.log.iter_mut().zip(controller.log()) {
-                values.push(*v);
-            }
-
-            // Record the sample.
-            trace.time.push(t);
-            let y = self.plant.outputs(&x);
-            let mut isi_total = 0.0;
-            offset = 0;
-            for i in 0..n_out {
-                let y_ref = reference[offset];
-                offset += self.relative_degrees[i] + 1;
-                let yi = y[self.output_map[i]];
-                trace.references[i].push(y_ref);
-                trace.outputs[i].push(yi);
-                let (value, s) = isi[i].update(yi, y_ref, dt);
-                status |= s;
-                isi_total += value;
-                max_error[i] = max_error[i].max((yi - y_ref).abs());
-            }
-            trace.isi.push(isi_total);
-            for (column, &u) in trace.inputs.iter_mut().zip(&u_applied) {
-                column.push(u);
-            }
-            for (column, &v) in trace.states.iter_mut().zip(&x) {
-                column.push(v);
-            }
-
-            if k + 1 == rows {
-                break;
-            }
-            self.plant.advance(t, dt, sc.substeps, &mut x, &u_plant, &mut disturbance);
-            if !x.iter().all(|v| v.is_finite()) {
-                trace.summary.diverged_at = Some(t + dt);
-                status |= Status::NON_FINITE;
-                break;
-            }
+    /// Control sample `k`: sense, build the reference, step the controller, actuate, and
+    /// record the sample (the plant's outputs from `plant`).
+    fn sample(&mut self, sim: &Simulation, plant: &mut Plant, k: usize) {
+        let sc = &sim.scenario;
+        let dt = sc.sample_time;
+        let t = k as f64 * dt;
+        for (i, &p) in sim.state_map.iter().enumerate() {
+            self.x_true[i] = self.x[p];
+        }
+        self.status |= self.sensors.measure(&self.x_true, dt, k == 0, &mut self.x_seen);
+        let mut offset = 0;
+        for (r, &degree) in sc.references.iter().zip(&sim.relative_degrees) {
+            self.status |= r.profile.eval(t, &mut self.reference[offset..offset + degree + 1]);
+            offset += degree + 1;
+        }
+        self.status |= self.controller.step(&self.x_seen, &self.reference, dt, &mut self.u_command);
+        self.status |= self.actuators.apply(&self.u_command, &mut self.u_applied, &mut self.clamped);
+        for (j, &applied) in self.u_applied.iter().enumerate() {
+            self.saturated[j] += usize::from(self.clamped[j]);
+            self.u_plant[sim.input_map[j]] = applied;
+            self.peak[j] = self.peak[j].max(applied.abs());
+        }
+        let trace = &mut self.trace;
+        if k == 0 {
+            let rows = sc.samples + 1;
+            trace.log =
+                self.controller.log().iter().map(|(name, _)| (name.to_string(), Vec::with_capacity(rows))).collect();
+        }
+        for ((_, values), (_, v)) in trace.log.iter_mut().zip(self.controller.log()) {
+            values.push(*v);
         }
 
+        // Record the sample.
+        trace.time.push(t);
+        let y = plant.outputs(&self.x);
+        let mut isi_total = 0.0;
+        offset = 0;
+        for i in 0..sim.output_map.len() {
+            let y_ref = self.reference[offset];
+            offset += sim.relative_degrees[i] + 1;
+            let yi = y[sim.output_map[i]];
+            trace.references[i].push(y_ref);
+            trace.outputs[i].push(yi);
+            let (value, s) = self.isi[i].update(yi, y_ref, dt);
+            self.status |= s;
+            isi_total += value;
+            self.max_error[i] = self.max_error[i].max((yi - y_ref).abs());
+        }
+        trace.isi.push(isi_total);
+        for (column, &u) in trace.inputs.iter_mut().zip(&self.u_applied) {
+            column.push(u);
+        }
+        for (column, &v) in trace.states.iter_mut().zip(&self.x) {
+            column.push(v);
+        }
+    }
+
+    /// After the plant advanced to `t`: whether its state is still finite (if not, the run
+    /// stops, diverged at `t`).
+    fn advanced(&mut self, t: f64) -> bool {
+        if !self.x.iter().all(|v| v.is_finite()) {
+            self.trace.summary.diverged_at = Some(t);
+            self.status |= Status::NON_FINITE;
+            self.stopped = true;
+        }
+        !self.stopped
+    }
+
+    /// The trace, with its summary.
+    fn finish(self, sim: &Simulation) -> Trace {
+        let mut trace = self.trace;
         let s = &mut trace.summary;
-        s.outputs = (0..n_out)
+        s.outputs = (0..sim.output_map.len())
             .map(|i| OutputSummary {
-                name: self.output_names[i].clone(),
-                isi: isi[i].value(),
-                max_abs_error: max_error[i],
+                name: sim.output_names[i].clone(),
+                isi: self.isi[i].value(),
+                max_abs_error: self.max_error[i],
             })
             .collect();
-        s.inputs = (0..n_in)
-            .map(|j| InputSummary { name: self.input_names[j].clone(), peak: peak[j], saturated_samples: saturated[j] })
+        s.inputs = (0..sim.input_map.len())
+            .map(|j| InputSummary {
+                name: sim.input_names[j].clone(),
+                peak: self.peak[j],
+                saturated_samples: self.saturated[j],
+            })
             .collect();
         s.isi = s.outputs.iter().map(|o| o.isi).sum();
         s.max_abs_error = s.outputs.iter().map(|o| o.max_abs_error).fold(0.0, f64::max);
         s.peak_input = s.inputs.iter().map(|u| u.peak).fold(0.0, f64::max);
-        s.status = status.names().collect();
+        s.status = self.status.names().collect();
         trace
     }
 }
