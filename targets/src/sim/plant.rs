@@ -42,15 +42,14 @@ pub struct Plant {
     state_registers: Vec<(usize, usize)>,
     disturbance_registers: Vec<(usize, usize)>,
     disturbance_count: usize,
-    /// The tape's register file: constants and parameters set once, states and
-    /// disturbances per evaluation.
-    registers: Vec<f64>,
     /// The registers of f_i and of g_j,i (`g_registers[j * n + i]`).
     f_registers: Vec<usize>,
     g_registers: Vec<usize>,
-    /// RK4 stages.
-    k: [Vec<f64>; 4],
-    disturbances: Vec<f64>,
+    /// The evaluation state of one run (the lockstep code with one lane), and its state
+    /// and input as that lane.
+    one: Lanes<1>,
+    one_x: Vec<[f64; 1]>,
+    one_u: Vec<[f64; 1]>,
     /// The outputs' program (h_i for each output), evaluated on the state.
     output_tape: Tape,
     output_registers: Vec<f64>,
@@ -60,11 +59,14 @@ pub struct Plant {
 }
 
 /// The evaluation state of `L` copies of a plant run in lockstep: the tape's registers,
-/// lane by lane within each register, and the RK4 stages (`k[s][i][lane]`).
-#[derive(Clone, Debug)]
+/// lane by lane within each register (constants and parameters set once, states and
+/// disturbances per evaluation), the RK4 stages (`k[s][i][lane]`) and the disturbances
+/// (shared by the lanes).
+#[derive(Clone, Debug, Default)]
 pub struct Lanes<const L: usize> {
     registers: Vec<[f64; L]>,
     k: [Vec<[f64; L]>; 4],
+    disturbances: Vec<f64>,
 }
 
 impl Plant {
@@ -117,11 +119,15 @@ impl Plant {
             state_registers: registers_of(&tape, &state_symbols),
             disturbance_registers: registers_of(&tape, &disturbance_symbols),
             disturbance_count: disturbance_symbols.len(),
-            registers: start(&tape),
             f_registers: out[..n].iter().map(|&r| r as usize).collect(),
             g_registers: out[n..].iter().map(|&r| r as usize).collect(),
-            k: std::array::from_fn(|_| vec![0.0; n]),
-            disturbances: vec![0.0; model.disturbances.len()],
+            one: Lanes {
+                registers: Tape::lanes(&start(&tape)),
+                k: std::array::from_fn(|_| vec![[0.0]; n]),
+                disturbances: vec![0.0; disturbance_symbols.len()],
+            },
+            one_x: Vec::with_capacity(n),
+            one_u: Vec::with_capacity(model.inputs.len()),
             output_registers: start(&output_tape),
             output_state_registers: registers_of(&output_tape, &state_symbols),
             output_values: vec![0.0; outputs.len()],
@@ -159,52 +165,81 @@ impl Plant {
     }
 
     /// `dx = f(x, d) + sum_j g_j(x, d) u_j`, in model order.
-    #[inline]
     pub fn derivative(&mut self, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
-        self.stage_derivative(x, None, u, d, dx);
-    }
-
-    /// The derivative at the RK4 stage state `x + scale k` (`x` for `None`), written
-    /// straight into the tape's state registers: the same sums as forming the stage
-    /// vector first, without the copy.
-    #[inline]
-    fn stage_derivative(&mut self, x: &[f64], step: Option<(f64, &[f64])>, u: &[f64], d: &[f64], dx: &mut [f64]) {
-        let r = &mut self.registers;
-        match step {
-            None => {
-                for &(i, reg) in &self.state_registers {
-                    r[reg] = x[i];
-                }
-            }
-            Some((scale, k)) => {
-                for &(i, reg) in &self.state_registers {
-                    r[reg] = x[i] + scale * k[i];
-                }
-            }
-        }
-        for &(i, reg) in &self.disturbance_registers {
-            r[reg] = d[i];
-        }
-        self.tape.run(r);
-        let n = self.states;
-        for (i, out) in dx.iter_mut().enumerate().take(n) {
-            let mut v = r[self.f_registers[i]];
-            for (j, &uj) in u.iter().enumerate().take(self.inputs) {
-                v += r[self.g_registers[n * j + i]] * uj;
-            }
+        let (mut one, xs, us) = self.load_one(x, u);
+        self.stage_derivative_lanes(&mut one.registers, &xs, None, &us, d, &mut one.k[0]);
+        for (out, &[v]) in dx.iter_mut().zip(&one.k[0]) {
             *out = v;
         }
+        self.store_one(one, xs, us, None);
+    }
+
+    /// One classic RK4 step of length `h` from time `t`, with `u` held constant and the
+    /// disturbances written by `disturbance(time, d)` at each stage time.
+    pub fn rk4_step(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &mut [f64],
+        u: &[f64],
+        disturbance: &mut impl FnMut(f64, &mut [f64]),
+    ) {
+        let (mut one, mut xs, us) = self.load_one(x, u);
+        self.rk4_step_lanes(&mut one, t, h, &mut xs, &us, disturbance);
+        self.store_one(one, xs, us, Some(x));
+    }
+
+    /// `substeps` RK4 steps covering `[t, t + dt]`: one control sample with the input held
+    /// (zero-order hold). Step `i` starts at `t + i dt / substeps`.
+    pub fn advance(
+        &mut self,
+        t: f64,
+        dt: f64,
+        substeps: usize,
+        x: &mut [f64],
+        u: &[f64],
+        disturbance: &mut impl FnMut(f64, &mut [f64]),
+    ) {
+        let (mut one, mut xs, us) = self.load_one(x, u);
+        self.advance_lanes(&mut one, t, dt, substeps, &mut xs, &us, disturbance);
+        self.store_one(one, xs, us, Some(x));
+    }
+
+    /// The one-run state, with `x` and `u` as its lane (taken out of the plant, so that the
+    /// lockstep code can borrow the plant beside it; nothing is allocated).
+    fn load_one(&mut self, x: &[f64], u: &[f64]) -> (Lanes<1>, Vec<[f64; 1]>, Vec<[f64; 1]>) {
+        let (mut xs, mut us) = (std::mem::take(&mut self.one_x), std::mem::take(&mut self.one_u));
+        xs.clear();
+        xs.extend(x.iter().map(|&v| [v]));
+        us.clear();
+        us.extend(u.iter().map(|&v| [v]));
+        (std::mem::take(&mut self.one), xs, us)
+    }
+
+    /// Puts back what [`load_one`](Self::load_one) took, the lane's state into `x`.
+    fn store_one(&mut self, one: Lanes<1>, xs: Vec<[f64; 1]>, us: Vec<[f64; 1]>, x: Option<&mut [f64]>) {
+        if let Some(x) = x {
+            for (out, &[v]) in x.iter_mut().zip(&xs) {
+                *out = v;
+            }
+        }
+        (self.one, self.one_x, self.one_u) = (one, xs, us);
     }
 
     /// `L` copies of this plant's evaluation state, to integrate `L` runs in lockstep with
     /// [`advance_lanes`](Self::advance_lanes).
     pub fn lanes<const L: usize>(&self) -> Lanes<L> {
         let n = self.states;
-        Lanes { registers: Tape::lanes(&self.registers), k: std::array::from_fn(|_| vec![[0.0; L]; n]) }
+        Lanes {
+            registers: self.one.registers.iter().map(|&[v]| [v; L]).collect(),
+            k: std::array::from_fn(|_| vec![[0.0; L]; n]),
+            disturbances: vec![0.0; self.disturbance_count],
+        }
     }
 
-    /// [`stage_derivative`](Self::stage_derivative) on every lane: `x[i][lane]`, the
-    /// disturbances shared.
+    /// The derivative at the RK4 stage state `x + scale k` (`x` for `None`) on every lane
+    /// (`x[i][lane]`, the disturbances `d` shared), written straight into the tape's state
+    /// registers: the same sums as forming the stage vector first, without the copy.
     #[inline]
     fn stage_derivative_lanes<const L: usize>(
         &self,
@@ -247,10 +282,10 @@ impl Plant {
 
     /// [`advance`](Self::advance) on `L` runs at once (`x[i][lane]`, `u[j][lane]`), the
     /// disturbances evaluated once per stage time for all of them: each lane's state
-    /// ends, bit for bit, where `advance` takes it.
+    /// ends, bit for bit, where one run of its own would.
     #[allow(clippy::too_many_arguments)]
     pub fn advance_lanes<const L: usize>(
-        &mut self,
+        &self,
         lanes: &mut Lanes<L>,
         t: f64,
         dt: f64,
@@ -261,26 +296,37 @@ impl Plant {
     ) {
         let substeps = substeps.max(1);
         let h = dt / substeps as f64;
-        let mut d = std::mem::take(&mut self.disturbances);
-        let Lanes { registers: r, k: [k1, k2, k3, k4] } = lanes;
-        for step in 0..substeps {
-            let t = t + step as f64 * h;
-            let half = 0.5 * h;
-            disturbance(t, &mut d);
-            self.stage_derivative_lanes(r, x, None, u, &d, k1);
-            disturbance(t + half, &mut d);
-            self.stage_derivative_lanes(r, x, Some((half, k1)), u, &d, k2);
-            self.stage_derivative_lanes(r, x, Some((half, k2)), u, &d, k3);
-            disturbance(t + h, &mut d);
-            self.stage_derivative_lanes(r, x, Some((h, k3)), u, &d, k4);
-            let sixth = h / 6.0;
-            for i in 0..self.states {
-                for l in 0..L {
-                    x[i][l] += sixth * (k1[i][l] + 2.0 * k2[i][l] + 2.0 * k3[i][l] + k4[i][l]);
-                }
+        for i in 0..substeps {
+            self.rk4_step_lanes(lanes, t + i as f64 * h, h, x, u, disturbance);
+        }
+    }
+
+    /// [`rk4_step`](Self::rk4_step) on every lane.
+    fn rk4_step_lanes<const L: usize>(
+        &self,
+        lanes: &mut Lanes<L>,
+        t: f64,
+        h: f64,
+        x: &mut [[f64; L]],
+        u: &[[f64; L]],
+        disturbance: &mut impl FnMut(f64, &mut [f64]),
+    ) {
+        let Lanes { registers: r, k: [k1, k2, k3, k4], disturbances: d } = lanes;
+        let half = 0.5 * h;
+        disturbance(t, d);
+        self.stage_derivative_lanes(r, x, None, u, d, k1);
+        disturbance(t + half, d);
+        self.stage_derivative_lanes(r, x, Some((half, k1)), u, d, k2);
+        // Same stage time as k2: the disturbance buffer already holds it.
+        self.stage_derivative_lanes(r, x, Some((half, k2)), u, d, k3);
+        disturbance(t + h, d);
+        self.stage_derivative_lanes(r, x, Some((h, k3)), u, d, k4);
+        let sixth = h / 6.0;
+        for i in 0..self.states {
+            for l in 0..L {
+                x[i][l] += sixth * (k1[i][l] + 2.0 * k2[i][l] + 2.0 * k3[i][l] + k4[i][l]);
             }
         }
-        self.disturbances = d;
     }
 
     /// The outputs `h_i(x)` in model order (the program reads states and parameters only).
@@ -292,55 +338,5 @@ impl Plant {
         self.output_tape.run(r);
         self.output_tape.outputs_into(r, &mut self.output_values);
         &self.output_values
-    }
-
-    /// One classic RK4 step of length `h` from time `t`, with `u` held constant and the
-    /// disturbances written by `disturbance(time, d)` at each stage time.
-    pub fn rk4_step(
-        &mut self,
-        t: f64,
-        h: f64,
-        x: &mut [f64],
-        u: &[f64],
-        disturbance: &mut impl FnMut(f64, &mut [f64]),
-    ) {
-        let n = self.states;
-        let [mut k1, mut k2, mut k3, mut k4] = std::mem::take(&mut self.k);
-        let mut d = std::mem::take(&mut self.disturbances);
-        let half = 0.5 * h;
-
-        disturbance(t, &mut d);
-        self.stage_derivative(x, None, u, &d, &mut k1);
-        disturbance(t + half, &mut d);
-        self.stage_derivative(x, Some((half, &k1)), u, &d, &mut k2);
-        // Same stage time as k2: the disturbance buffer already holds it.
-        self.stage_derivative(x, Some((half, &k2)), u, &d, &mut k3);
-        disturbance(t + h, &mut d);
-        self.stage_derivative(x, Some((h, &k3)), u, &d, &mut k4);
-        let sixth = h / 6.0;
-        for i in 0..n {
-            x[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-
-        self.k = [k1, k2, k3, k4];
-        self.disturbances = d;
-    }
-
-    /// `substeps` RK4 steps covering `[t, t + dt]`: one control sample with the input held
-    /// (zero-order hold). Step `i` starts at `t + i dt / substeps`.
-    pub fn advance(
-        &mut self,
-        t: f64,
-        dt: f64,
-        substeps: usize,
-        x: &mut [f64],
-        u: &[f64],
-        disturbance: &mut impl FnMut(f64, &mut [f64]),
-    ) {
-        let substeps = substeps.max(1);
-        let h = dt / substeps as f64;
-        for i in 0..substeps {
-            self.rk4_step(t + i as f64 * h, h, x, u, disturbance);
-        }
     }
 }

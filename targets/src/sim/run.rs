@@ -219,41 +219,28 @@ impl Simulation {
 
     /// Up to [`MAX_LANES`] runs in lockstep.
     fn run_group(&self, group: &mut [Box<dyn SimController>]) -> Vec<Trace> {
-        let mut controllers: Vec<&mut (dyn SimController + 'static)> = group.iter_mut().map(|c| c.as_mut()).collect();
+        let mut controllers: Vec<&mut dyn SimController> =
+            group.iter_mut().map(|c| -> &mut dyn SimController { c.as_mut() }).collect();
         match controllers.len() {
             0 => Vec::new(),
-            1 => vec![self.run(controllers[0])],
+            1 => self.run_lockstep::<1>(&mut controllers),
             2 => self.run_lockstep::<2>(&mut controllers),
             3 => self.run_lockstep::<3>(&mut controllers),
             _ => self.run_lockstep::<MAX_LANES>(&mut controllers),
         }
     }
 
-    /// Runs the scenario with `controller` (reset first).
+    /// Runs the scenario with `controller` (reset first): the lockstep code with one lane.
     pub fn run(&self, controller: &mut dyn SimController) -> Trace {
-        let sc = &self.scenario;
-        let mut plant = self.plant.clone();
-        let mut lane = Lane::start(self, controller);
-        let mut buffer = [0.0f64; DISTURBANCE_BUFFER];
-        let mut disturbance = |t: f64, d: &mut [f64]| write_disturbances(sc, &mut buffer, t, d);
-        for k in 0..=sc.samples {
-            lane.sample(self, &mut plant, k);
-            if k == sc.samples {
-                break;
-            }
-            let t = k as f64 * sc.sample_time;
-            plant.advance(t, sc.sample_time, sc.substeps, &mut lane.x, &lane.u_plant, &mut disturbance);
-            if !lane.advanced(t + sc.sample_time) {
-                break;
-            }
-        }
-        lane.finish(self)
+        let mut trace = self.run_lockstep::<1>(&mut [controller]);
+        trace.pop().expect("one run, one trace")
     }
 
     /// `L` runs in lockstep: each sample, every run still going samples and steps its
-    /// controller, then all the plants advance together as lanes (a run that diverged
-    /// stops there, as [`run`](Self::run) does; its lane keeps being computed, unread).
-    fn run_lockstep<const L: usize>(&self, controllers: &mut [&mut (dyn SimController + 'static)]) -> Vec<Trace> {
+    /// controller, then all the plants advance together as lanes. A run whose plant state
+    /// stops being finite stops there (its lane keeps being computed, unread); the loop
+    /// ends when every run has.
+    fn run_lockstep<const L: usize>(&self, controllers: &mut [&mut dyn SimController]) -> Vec<Trace> {
         let sc = &self.scenario;
         let mut plant = self.plant.clone();
         let mut group = plant.lanes::<L>();
@@ -438,15 +425,14 @@ impl<'c> Lane<'c> {
         }
     }
 
-    /// After the plant advanced to `t`: whether its state is still finite (if not, the run
-    /// stops, diverged at `t`).
-    fn advanced(&mut self, t: f64) -> bool {
+    /// After the plant advanced to `t`: if its state is no longer finite, the run stops,
+    /// diverged at `t`.
+    fn advanced(&mut self, t: f64) {
         if !self.x.iter().all(|v| v.is_finite()) {
             self.trace.summary.diverged_at = Some(t);
             self.status |= Status::NON_FINITE;
             self.stopped = true;
         }
-        !self.stopped
     }
 
     /// The trace, with its summary.
