@@ -218,14 +218,12 @@ impl Tape {
         // A small file is indexed by `u8`, without bounds checks (as in `run_code`).
         if let Ok(r) = <&mut [[f64; L]; SMALL]>::try_from(&mut *registers) {
             for ins in &self.varying {
-                let (a, b) = (r[ins.a as u8 as usize], r[ins.b as u8 as usize]);
-                r[ins.dst as u8 as usize] = apply_lanes(ins.opcode, a, b);
+                apply_lanes(ins.opcode, r, ins.dst as u8 as usize, ins.a as u8 as usize, ins.b as u8 as usize);
             }
             return;
         }
         for ins in &self.varying {
-            let (a, b) = (registers[ins.a as usize], registers[ins.b as usize]);
-            registers[ins.dst as usize] = apply_lanes(ins.opcode, a, b);
+            apply_lanes(ins.opcode, registers, ins.dst as usize, ins.a as usize, ins.b as usize);
         }
     }
 
@@ -343,20 +341,55 @@ fn apply(opcode: Opcode, a: f64, b: f64) -> f64 {
     }
 }
 
-/// [`apply`] on every lane, the operation chosen once. (Plain loops: `array::from_fn`'s
-/// closure is not inlined, a call per lane.)
+/// [`apply`] on every lane, `r[dst] = opcode(r[a], r[b])`, the operation chosen once and
+/// the result written in place. (Plain loops: a closure per lane, `array::from_fn` or
+/// `for_each`, was not always inlined and put the operands on the stack.)
 #[inline(always)]
-fn apply_lanes<const L: usize>(opcode: Opcode, a: [f64; L], b: [f64; L]) -> [f64; L] {
-    let mut out = [0.0; L];
+fn apply_lanes<const L: usize>(opcode: Opcode, r: &mut [[f64; L]], dst: usize, a: usize, b: usize) {
+    let (x, y) = (r[a], r[b]);
+    let out = &mut r[dst];
     match opcode {
-        Opcode::Add => (0..L).for_each(|l| out[l] = a[l] + b[l]),
-        Opcode::Sub => (0..L).for_each(|l| out[l] = a[l] - b[l]),
-        Opcode::Mul => (0..L).for_each(|l| out[l] = a[l] * b[l]),
-        Opcode::Div => (0..L).for_each(|l| out[l] = a[l] / b[l]),
-        Opcode::Neg => (0..L).for_each(|l| out[l] = -a[l]),
-        other => (0..L).for_each(|l| out[l] = apply(other, a[l], b[l])),
+        Opcode::Add => {
+            for l in 0..L {
+                out[l] = x[l] + y[l];
+            }
+        }
+        Opcode::Sub => {
+            for l in 0..L {
+                out[l] = x[l] - y[l];
+            }
+        }
+        Opcode::Mul => {
+            for l in 0..L {
+                out[l] = x[l] * y[l];
+            }
+        }
+        Opcode::Div => {
+            for l in 0..L {
+                out[l] = x[l] / y[l];
+            }
+        }
+        Opcode::Neg => {
+            for l in 0..L {
+                out[l] = -x[l];
+            }
+        }
+        Opcode::Sin => {
+            for l in 0..L {
+                out[l] = libm::sin(x[l]);
+            }
+        }
+        Opcode::Cos => {
+            for l in 0..L {
+                out[l] = libm::cos(x[l]);
+            }
+        }
+        other => {
+            for l in 0..L {
+                out[l] = apply(other, x[l], y[l]);
+            }
+        }
     }
-    out
 }
 
 #[cfg(test)]

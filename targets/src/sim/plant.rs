@@ -42,9 +42,13 @@ pub struct Plant {
     state_registers: Vec<(usize, usize)>,
     disturbance_registers: Vec<(usize, usize)>,
     disturbance_count: usize,
-    /// The registers of f_i and of g_j,i (`g_registers[j * n + i]`).
+    /// The register of each f_i, in state order.
     f_registers: Vec<usize>,
-    g_registers: Vec<usize>,
+    /// The input terms of x' = f + g u, `(i, register of g_j,i, j)` in the order of i then j,
+    /// without the entries of g that are the constant 0 (`f_i + 0 u_j` is `f_i` for every
+    /// finite input, and the simulator's inputs are finite: the actuators turn a NaN into
+    /// the safe value).
+    input_terms: Vec<(usize, usize, usize)>,
     /// The evaluation state of one run (the lockstep code with one lane), and its state
     /// and input as that lane.
     one: Lanes<1>,
@@ -113,6 +117,12 @@ impl Plant {
             r
         };
         let out = tape.output_registers();
+        let constant_zero = |g: &ExprId| model.exprs.as_number(*g).is_some_and(|v| v.to_f64() == 0.0);
+        let input_terms = (0..n)
+            .flat_map(|i| (0..model.g.len()).map(move |j| (i, j)))
+            .filter(|&(i, j)| !constant_zero(&model.g[j][i]))
+            .map(|(i, j)| (i, out[n + n * j + i] as usize, j))
+            .collect();
         Plant {
             states: n,
             inputs: model.inputs.len(),
@@ -120,7 +130,7 @@ impl Plant {
             disturbance_registers: registers_of(&tape, &disturbance_symbols),
             disturbance_count: disturbance_symbols.len(),
             f_registers: out[..n].iter().map(|&r| r as usize).collect(),
-            g_registers: out[n..].iter().map(|&r| r as usize).collect(),
+            input_terms,
             one: Lanes {
                 registers: Tape::lanes(&start(&tape)),
                 k: std::array::from_fn(|_| vec![[0.0]; n]),
@@ -240,7 +250,7 @@ impl Plant {
     /// The derivative at the RK4 stage state `x + scale k` (`x` for `None`) on every lane
     /// (`x[i][lane]`, the disturbances `d` shared), written straight into the tape's state
     /// registers: the same sums as forming the stage vector first, without the copy.
-    #[inline]
+    #[inline(always)]
     fn stage_derivative_lanes<const L: usize>(
         &self,
         r: &mut [[f64; L]],
@@ -268,14 +278,13 @@ impl Plant {
             r[reg] = [d[i]; L];
         }
         self.tape.run_lanes(r);
-        let n = self.states;
-        for (i, out) in dx.iter_mut().enumerate().take(n) {
-            *out = r[self.f_registers[i]];
-            for (j, uj) in u.iter().enumerate().take(self.inputs) {
-                let g = r[self.g_registers[n * j + i]];
-                for l in 0..L {
-                    out[l] += g[l] * uj[l];
-                }
+        for (out, &f) in dx.iter_mut().zip(&self.f_registers) {
+            *out = r[f];
+        }
+        for &(i, g, j) in &self.input_terms {
+            let (g, uj, out) = (r[g], u[j], &mut dx[i]);
+            for l in 0..L {
+                out[l] += g[l] * uj[l];
             }
         }
     }
@@ -322,9 +331,9 @@ impl Plant {
         disturbance(t + h, d);
         self.stage_derivative_lanes(r, x, Some((h, k3)), u, d, k4);
         let sixth = h / 6.0;
-        for i in 0..self.states {
+        for ((((x, k1), k2), k3), k4) in x.iter_mut().zip(&*k1).zip(&*k2).zip(&*k3).zip(&*k4) {
             for l in 0..L {
-                x[i][l] += sixth * (k1[i][l] + 2.0 * k2[i][l] + 2.0 * k3[i][l] + k4[i][l]);
+                x[l] += sixth * (k1[l] + 2.0 * k2[l] + 2.0 * k3[l] + k4[l]);
             }
         }
     }
