@@ -54,12 +54,19 @@ fn require_toolchain() {
 /// `liectl emit examples/flexible_joint.lie --target cortex-m4f --controller NAME` into a
 /// fresh folder.
 fn emit(controller: &str, scenario: &Path) -> PathBuf {
+    emit_model("examples/flexible_joint.lie", controller, scenario)
+}
+
+/// `liectl emit MODEL --target cortex-m4f --controller NAME` (`model` relative to the
+/// checkout) into a fresh folder.
+fn emit_model(model: &str, controller: &str, scenario: &Path) -> PathBuf {
     let name = scenario.file_stem().unwrap().to_string_lossy();
-    let dir = work_dir().join(format!("flexible_joint-{controller}-{name}"));
+    let stem = Path::new(model).file_stem().unwrap().to_string_lossy();
+    let dir = work_dir().join(format!("{stem}-{controller}-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
     let out = Command::new(env!("CARGO_BIN_EXE_liectl"))
         .current_dir(root())
-        .args(["emit", "examples/flexible_joint.lie", "--target", "cortex-m4f", "--controller", controller])
+        .args(["emit", model, "--target", "cortex-m4f", "--controller", controller])
         .arg("--scenario")
         .arg(scenario)
         .arg("-o")
@@ -208,15 +215,19 @@ fn host_triple() -> String {
 /// M4F reports, figure for figure, since the runtime's `f32` arithmetic is the same bits
 /// on both. The firmware's ISI.
 fn firmware_isi(controller: &str, scenario: &Path) -> f64 {
+    firmware_run(&emit(controller, scenario), 18_001)
+}
+
+/// [`firmware_isi`] for an emitted crate in `dir` whose scenario has `samples` samples.
+fn firmware_run(dir: &Path, samples: usize) -> f64 {
     require_toolchain();
-    let dir = emit(controller, scenario);
-    let report = run_on_qemu(&dir);
-    eprintln!("{controller} on QEMU ({}):\n{}", scenario.display(), report.text);
+    let report = run_on_qemu(dir);
+    eprintln!("{} on QEMU:\n{}", dir.display(), report.text);
     assert_eq!(report.get("tracked"), "true", "{report:?}");
     assert_eq!(report.exit_code, Some(0), "tracked, so QEMU exits with 0: {report:?}");
     assert_eq!(report.get("fault"), "none");
-    assert_eq!(report.number("samples"), 18_001.0);
-    let twin = cargo(&dir, &["run", "--release", "-q", "--target", &host_triple()]);
+    assert_eq!(report.number("samples"), samples as f64);
+    let twin = cargo(dir, &["run", "--release", "-q", "--target", &host_triple()]);
     let twin = Report { text: String::from_utf8_lossy(&twin.stdout).into_owned(), exit_code: twin.status.code() };
     for key in ["samples", "isi", "max_abs_error", "status", "fault", "tracked"] {
         assert_eq!(twin.get(key), report.get(key), "`{key}`: the desktop twin {twin:?}, QEMU {report:?}");
@@ -323,6 +334,30 @@ fn paper_fl_on_qemu_matches_the_desktop_simulator() {
     assert!(max < 300, "the FL step's budget is 300 instructions: {max}");
     let code = step_code_bytes("fl");
     assert!(code < 2048, "the FL step's budget is 2 KiB of code: {code} B");
+}
+
+/// A MIMO law on the emulated M4F: Spong's two-link arm with flexible joints (8 states, 2
+/// inputs, relative degree (4, 4)) under its `fl` controller, u = A(x)^-1 (v - b(x)) with
+/// the 2x2 solve of `liectl_runtime::control` in `f32`, the 8-state plant integrated on
+/// the MCU. Its ISI must agree with the desktop simulator's `f64` run of the same scenario
+/// (the controller interpreted) to 1% (measured: 5.5574e-6 on QEMU, 5.5575e-6 on the
+/// desktop).
+#[test]
+fn two_link_mimo_fl_on_qemu_matches_the_desktop_simulator() {
+    let model = "examples/two_link_flexible_arm.lie";
+    let scenario_path = root().join("examples/scenarios/two_link.toml");
+    let dir = emit_model(model, "fl", &scenario_path);
+    let compiled = liectl_dsl::compile(&SourceFile::read(&root().join(model)).unwrap(), &Default::default())
+        .unwrap_or_else(|_| panic!("the two-link model compiles"));
+    let scenario = SourceFile::read(&scenario_path).unwrap();
+    let sim = Simulation::load(&compiled.analyzed, &scenario, scenario_path.parent().unwrap())
+        .unwrap_or_else(|e| panic!("{}", e.render_plain()));
+    let isi = firmware_run(&dir, sim.scenario.samples + 1);
+    let mut law = liectl_targets::interpret::Interpreted::new(&compiled, "fl").expect("the two-link fl block");
+    let desktop = sim.run(&mut law).summary.isi;
+    let relative = (isi - desktop).abs() / desktop;
+    eprintln!("two-link fl: ISI firmware {isi:.5e}, desktop f64 {desktop:.5e} ({relative:.2e} apart)");
+    assert!(relative < 0.01, "two-link fl: ISI {isi} on QEMU, {desktop} on the desktop");
 }
 
 /// `targets/tests/math-check`: the runtime's f32 `sin`, `cos` and `sqrt` over 100,000
