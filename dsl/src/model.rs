@@ -45,7 +45,10 @@ pub struct Mechanics {
     pub forces: Vec<ExprId>,
     /// M(q) = d^2 L / dq' dq'.
     pub mass_matrix: Vec<Vec<ExprId>>,
-    /// det M(q), expanded: one node, shared by every acceleration.
+    /// The diagonal blocks M splits into (the coordinates its zero entries do not couple),
+    /// each solved on its own.
+    pub blocks: Vec<MassBlock>,
+    /// det M(q), the product of the blocks' determinants.
     pub determinant: ExprId,
     /// Each equation's left side, M(q) q'' with q'' as symbols `q''` (for display only).
     pub lhs: Vec<ExprId>,
@@ -53,6 +56,14 @@ pub struct Mechanics {
     pub rhs: Vec<ExprId>,
     /// q'' = M(q)^-1 b, inputs included.
     pub accelerations: Vec<ExprId>,
+}
+
+/// One diagonal block of the mass matrix: its coordinates (indices into `coordinates`,
+/// ascending) and its determinant, expanded: one node, shared by the block's accelerations.
+#[derive(Clone, Debug)]
+pub struct MassBlock {
+    pub coordinates: Vec<usize>,
+    pub determinant: ExprId,
 }
 
 #[derive(Clone, Debug)]

@@ -10,23 +10,24 @@
 //! ```
 //!
 //! are M(q) q'' = b(q, q', u) with M = d^2 L/dq' dq' and
-//! b_i = Q_i + dL/dq_i - sum_j d^2 L/(dq_i' dq_j) q_j'. They are solved with the
-//! adjugate, q'' = adj(M) b / det M, for up to three coordinates; det M is expanded once,
-//! so every acceleration shares the one node. Invariant: what this produces goes through
-//! the same input-affine split as a `der` equation, so the rest of the pipeline cannot
-//! tell a Lagrangian model from a state-space one.
+//! b_i = Q_i + dL/dq_i - sum_j d^2 L/(dq_i' dq_j) q_j'. They are solved for any number of
+//! coordinates by [`solve`]: M is split into the blocks its zero entries leave uncoupled,
+//! and each block is solved with its adjugate, q''_B = adj(M_B) b_B / det M_B, the block's
+//! determinant expanded once, so every acceleration of the block shares the one node.
+//! Invariant: what this produces goes through the same input-affine split as a `der`
+//! equation, so the rest of the pipeline cannot tell a Lagrangian model from a state-space
+//! one.
 
 use super::{ALL_VALUES, Checker, Kind, nearest};
 use crate::diag::Diagnostic;
 use crate::model::Mechanics;
 use crate::source::Span;
-use crate::sym::{ExprId, Exprs, Number, SymbolId};
+use crate::sym::{ExprId, SymbolId};
 use crate::syntax::ast::{self, Decl, Expr, Ident, ItemKind, LagrangianEntry};
 use std::borrow::Cow;
 use std::collections::HashMap;
 
-/// The most coordinates the symbolic inverse of M(q) is written out for.
-const MAX_COORDINATES: usize = 3;
+mod solve;
 
 /// `file` with each `coords` item listing its rate states after their coordinates
 /// (`coords q1, q2` declares q1, q1', q2, q2'). The parser cannot make a name ending in
@@ -302,7 +303,7 @@ impl Checker<'_> {
     }
 
     /// M(q), b(q, q', u) and q'' = M^-1 b; `None` after an error (L not quadratic in the
-    /// rates, M singular, too many coordinates).
+    /// rates, M singular).
     fn euler_lagrange(
         &mut self,
         keyword: &Ident,
@@ -311,17 +312,6 @@ impl Checker<'_> {
         coordinates: &[Coordinate],
     ) -> Option<Mechanics> {
         let n = coordinates.len();
-        // error: liectl solves for the accelerations of at most 3 coordinates
-        if n > MAX_COORDINATES {
-            self.diags.push(
-                Diagnostic::error(format!(
-                    "liectl solves for the accelerations of at most {MAX_COORDINATES} coordinates, found {n}"
-                ))
-                .at(keyword.span, "this lagrangian")
-                .help("write the larger model in state-space form, `der(s) = ...`"),
-            );
-            return None;
-        }
         let q: Vec<SymbolId> = coordinates.iter().map(|c| self.model.states[c.position].symbol).collect();
         let rates: Vec<SymbolId> = coordinates.iter().map(|c| self.model.states[c.rate].symbol).collect();
         let ex = &mut self.model.exprs;
@@ -362,34 +352,6 @@ impl Checker<'_> {
                 return None;
             }
         }
-        let determinant = determinant(ex, &mass);
-        let determinant = ex.expand(determinant);
-        // error: the mass matrix is singular
-        if ex.is_zero(determinant) {
-            let rows: Vec<String> = mass
-                .iter()
-                .map(|row| format!("[{}]", row.iter().map(|&m| ex.print(m)).collect::<Vec<_>>().join(", ")))
-                .collect();
-            let unused: Vec<&str> = coordinates
-                .iter()
-                .zip(&mass)
-                .filter(|(_, row)| row.iter().all(|&m| ex.is_zero(m)))
-                .map(|(c, _)| c.name.as_str())
-                .collect();
-            let mut d = Diagnostic::error("the mass matrix of this lagrangian is singular")
-                .at(keyword.span, "det M(q) is identically zero")
-                .note(format!("M(q) = d^2 L/dq' dq' = [{}]", rows.join(", ")));
-            d = if unused.is_empty() {
-                d.help("the kinetic energy must be positive definite in the rates; check that each body's velocity is written in terms of all the rates it depends on")
-            } else {
-                d.help(format!(
-                    "L does not use the rate of {}: every coordinate needs inertia (a massless coordinate is a constraint, not a degree of freedom)",
-                    super::quoted_list(&unused)
-                ))
-            };
-            self.diags.push(d);
-            return None;
-        }
         // b_i = Q_i + dL/dq_i - sum_j dp_i/dq_j q_j'
         let rhs: Vec<ExprId> = (0..n)
             .map(|i| {
@@ -404,20 +366,14 @@ impl Checker<'_> {
                 ex.expand(b)
             })
             .collect();
-        let inverse_det = {
-            let minus_one = ex.num(Number::MINUS_ONE);
-            ex.pow(determinant, minus_one)
+        let solution = match solve::solve(ex, &mass, &rhs) {
+            Ok(solution) => solution,
+            // error: the mass matrix is singular
+            Err(_) => {
+                self.report_singular(keyword, &mass, coordinates);
+                return None;
+            }
         };
-        let adjugate = adjugate(ex, &mass);
-        let accelerations: Vec<ExprId> = (0..n)
-            .map(|i| {
-                let terms: Vec<ExprId> = (0..n).map(|j| ex.mul(&[adjugate[i][j], rhs[j]])).collect();
-                let sum = ex.add(&terms);
-                let sum = ex.expand(sum);
-                let a = ex.mul(&[sum, inverse_det]);
-                ex.expand(a)
-            })
-            .collect();
         let lhs: Vec<ExprId> = (0..n)
             .map(|i| {
                 let terms: Vec<ExprId> = (0..n)
@@ -435,11 +391,39 @@ impl Checker<'_> {
             lagrangian: l,
             forces: forces.to_vec(),
             mass_matrix: mass,
-            determinant,
+            blocks: solution.blocks,
+            determinant: solution.determinant,
             lhs,
             rhs,
-            accelerations,
+            accelerations: solution.accelerations,
         })
+    }
+
+    // error: the mass matrix of this lagrangian is singular
+    fn report_singular(&mut self, keyword: &Ident, mass: &[Vec<ExprId>], coordinates: &[Coordinate]) {
+        let ex = &self.model.exprs;
+        let rows: Vec<String> = mass
+            .iter()
+            .map(|row| format!("[{}]", row.iter().map(|&m| ex.print(m)).collect::<Vec<_>>().join(", ")))
+            .collect();
+        let unused: Vec<&str> = coordinates
+            .iter()
+            .zip(mass)
+            .filter(|(_, row)| row.iter().all(|&m| ex.is_zero(m)))
+            .map(|(c, _)| c.name.as_str())
+            .collect();
+        let mut d = Diagnostic::error("the mass matrix of this lagrangian is singular")
+            .at(keyword.span, "det M(q) is identically zero")
+            .note(format!("M(q) = d^2 L/dq' dq' = [{}]", rows.join(", ")));
+        d = if unused.is_empty() {
+            d.help("the kinetic energy must be positive definite in the rates; check that each body's velocity is written in terms of all the rates it depends on")
+        } else {
+            d.help(format!(
+                    "L does not use the rate of {}: every coordinate needs inertia (a massless coordinate is a constraint, not a degree of freedom)",
+                    super::quoted_list(&unused)
+                ))
+        };
+        self.diags.push(d);
     }
 
     /// x' = f + g u for the coordinates: q' is the rate's state, q'' splits as a `der`.
@@ -456,62 +440,6 @@ impl Checker<'_> {
             }
             let drift = ex.substitute(a, &at_zero);
             self.model.f[c.rate] = ex.expand(drift);
-        }
-    }
-}
-
-/// det M by cofactor expansion along the first row (n <= 3).
-fn determinant(ex: &mut Exprs, m: &[Vec<ExprId>]) -> ExprId {
-    match m.len() {
-        0 => ex.one(),
-        1 => m[0][0],
-        _ => {
-            let adj = adjugate(ex, m);
-            let terms: Vec<ExprId> = (0..m.len()).map(|j| ex.mul(&[m[0][j], adj[j][0]])).collect();
-            ex.add(&terms)
-        }
-    }
-}
-
-/// adj(M), the transposed matrix of cofactors, so that M adj(M) = det(M) I (n <= 3).
-fn adjugate(ex: &mut Exprs, m: &[Vec<ExprId>]) -> Vec<Vec<ExprId>> {
-    let n = m.len();
-    if n == 1 {
-        return vec![vec![ex.one()]];
-    }
-    let mut adj = vec![vec![ex.zero(); n]; n];
-    for i in 0..n {
-        for j in 0..n {
-            let minor: Vec<Vec<ExprId>> =
-                (0..n).filter(|&r| r != i).map(|r| (0..n).filter(|&c| c != j).map(|c| m[r][c]).collect()).collect();
-            let d = determinant(ex, &minor);
-            let cofactor = if (i + j) % 2 == 0 { d } else { ex.neg(d) };
-            adj[j][i] = ex.expand(cofactor);
-        }
-    }
-    adj
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The adjugate and determinant of a symbolic 3x3 satisfy M adj(M) = det(M) I.
-    #[test]
-    fn adjugate_times_matrix_is_the_determinant() {
-        let mut ex = Exprs::new();
-        let m: Vec<Vec<ExprId>> = (0..3).map(|i| (0..3).map(|j| ex.var(&format!("m{i}{j}"))).collect()).collect();
-        let adj = adjugate(&mut ex, &m);
-        let det = determinant(&mut ex, &m);
-        let det = ex.expand(det);
-        let zero = ex.zero();
-        for i in 0..3 {
-            for k in 0..3 {
-                let terms: Vec<ExprId> = (0..3).map(|j| ex.mul(&[m[i][j], adj[j][k]])).collect();
-                let sum = ex.add(&terms);
-                let sum = ex.expand(sum);
-                assert_eq!(sum, if i == k { det } else { zero }, "({i}, {k}): {}", ex.print(sum));
-            }
         }
     }
 }
