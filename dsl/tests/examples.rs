@@ -20,6 +20,7 @@ const FACTS: &[(&str, &[usize], usize, usize)] = &[
     ("spong_flexible_joint.lie", &[4], 0, 0),
     ("spong_flexible_joint_el.lie", &[4], 0, 0),
     ("two_link_flexible_arm.lie", &[4, 4], 0, 0),
+    ("two_link_flexible_arm_el.lie", &[4, 4], 0, 0),
 ];
 
 #[test]

@@ -7,7 +7,7 @@ mod common;
 use common::*;
 use liectl_dsl::check::parse_expression;
 use liectl_dsl::source::SourceFile;
-use liectl_dsl::sym::{ExprId, Exprs, SymbolId};
+use liectl_dsl::sym::{ExprId, Exprs, Node, Number, SymbolId};
 use liectl_dsl::{Analyzed, model::Model};
 use std::collections::HashMap;
 
@@ -247,4 +247,150 @@ output y = ql
     let mut el = analyzed(&SourceFile::new("dc_motor_flexible_shaft_el.lie", text));
     let mut ss = example("dc_motor_flexible_shaft.lie");
     same_model(&mut el, &mut ss, &[("qm'", "wm"), ("ql'", "wl")]);
+}
+
+/// The factors of `e`'s terms: `[[t1 factors], [t2 factors], ...]`.
+fn terms_and_factors(ex: &Exprs, e: ExprId) -> Vec<Vec<ExprId>> {
+    let terms = match ex.node(e) {
+        Node::Add(terms) => terms.to_vec(),
+        _ => vec![e],
+    };
+    terms
+        .iter()
+        .map(|&t| match ex.node(t) {
+            Node::Mul(factors) => factors.to_vec(),
+            _ => vec![t],
+        })
+        .collect()
+}
+
+/// Each acceleration divides by its block's determinant, one node per block: every term
+/// of q''_i has the factor (det M_B)^-1.
+fn assert_blocks_share_determinants(m: &mut Model, expected: &[&[usize]]) {
+    let mech = m.mechanics.clone().expect("a lagrangian model");
+    let blocks: Vec<&[usize]> = mech.blocks.iter().map(|b| b.coordinates.as_slice()).collect();
+    assert_eq!(blocks, expected);
+    let ex = &mut m.exprs;
+    let minus_one = ex.num(Number::MINUS_ONE);
+    for block in &mech.blocks {
+        let inverse = ex.pow(block.determinant, minus_one);
+        for &i in &block.coordinates {
+            let a = mech.accelerations[i];
+            let terms = terms_and_factors(ex, a);
+            assert!(
+                terms.iter().all(|factors| factors.contains(&inverse)),
+                "q''{i} = {} has a term without 1/({})",
+                ex.print(a),
+                ex.print(block.determinant)
+            );
+        }
+    }
+}
+
+/// Four coordinates: the two-link arm with flexible joints from its Lagrangian is the
+/// written model, states w_i = q_i', v_i = th_i'. M is block-diagonal, D(q2) beside the
+/// rotors' J1 and J2: three blocks, the links' 2x2 solved with det D(q2).
+#[test]
+fn the_two_link_arm_from_its_lagrangian_is_the_written_model() {
+    let mut el = example("two_link_flexible_arm_el.lie");
+    let mut ss = example("two_link_flexible_arm.lie");
+    assert_eq!(el.analysis.relative_degree, [4, 4]);
+    assert_blocks_share_determinants(&mut el.model, &[&[0, 1], &[2], &[3]]);
+    let mech = el.model.mechanics.as_ref().unwrap();
+    let ex = &el.model.exprs;
+    assert_eq!(ex.print(mech.blocks[1].determinant), "J1");
+    assert_eq!(ex.print(mech.blocks[2].determinant), "J2");
+    same_model(&mut el, &mut ss, &[("q1'", "w1"), ("q2'", "w2"), ("th1'", "v1"), ("th2'", "v2")]);
+}
+
+/// Four coordinates all coupled to each other through their rates, a dense 4x4
+/// M(q) = [J_i if i = j, c_ij cos(q_i - q_j) otherwise]: one block, solved by cofactors.
+/// For this L the Euler-Lagrange right side is, by hand,
+/// b_i = Q_i - dV/dq_i - sum_(j != i) c_ij sin(q_i - q_j) q_j'^2; at random states and
+/// inputs q'' = f + g u is nalgebra's solution of M q'' = b.
+#[test]
+fn a_dense_four_coordinate_mass_matrix_is_solved_by_cofactors() {
+    let text = "model dense4
+param J1 = 1; param J2 = 1.5; param J3 = 2; param J4 = 2.5
+param c12 = 0.3; param c13 = 0.2; param c14 = 0.25; param c23 = 0.4; param c24 = 0.15; param c34 = 0.35
+param k = 3; param w = 0.7; param beta = 0.1
+coords a, b, c, d
+input u1 in [-1, 1], u2 in [-1, 1]
+lagrangian {
+  L = J1/2*a'^2 + J2/2*b'^2 + J3/2*c'^2 + J4/2*d'^2
+    + c12*a'*b'*cos(a - b) + c13*a'*c'*cos(a - c) + c14*a'*d'*cos(a - d)
+    + c23*b'*c'*cos(b - c) + c24*b'*d'*cos(b - d) + c34*c'*d'*cos(c - d)
+    - k/2*(a - b)^2 - k/2*(b - c)^2 - k/2*(c - d)^2 - w*(1 - cos(a))
+  force a = u1 - beta*a'
+  force d = u2
+}
+output y1 = a
+output y2 = d
+";
+    let mut an = analyzed(&SourceFile::new("dense4.lie", text));
+    assert_blocks_share_determinants(&mut an.model, &[&[0, 1, 2, 3]]);
+    let m = &an.model;
+    let j = [1.0, 1.5, 2.0, 2.5];
+    let mut c = [[0.0; 4]; 4];
+    for (i, jj, v) in [(0, 1, 0.3), (0, 2, 0.2), (0, 3, 0.25), (1, 2, 0.4), (1, 3, 0.15), (2, 3, 0.35)] {
+        c[i][jj] = v;
+        c[jj][i] = v;
+    }
+    let (k, w, beta) = (3.0, 0.7, 0.1);
+    let mut rng = Rng(0xde54);
+    for _ in 0..200 {
+        let x: Vec<f64> = (0..8).map(|_| rng.uniform(-3.0, 3.0)).collect();
+        let u = [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)];
+        let (q, qd): (Vec<f64>, Vec<f64>) =
+            ((0..4).map(|i| x[2 * i]).collect(), (0..4).map(|i| x[2 * i + 1]).collect());
+        let mass = nalgebra::Matrix4::from_fn(|i, jj| if i == jj { j[i] } else { c[i][jj] * (q[i] - q[jj]).cos() });
+        let spring = |i: usize, jj: usize| if jj < 4 && i != jj { k * (q[i] - q[jj]) } else { 0.0 };
+        let b = nalgebra::Vector4::from_fn(|i, _| {
+            let force = [u[0] - beta * qd[0], 0.0, 0.0, u[1]][i];
+            let dv = spring(i, i.wrapping_sub(1)) + spring(i, i + 1) + if i == 0 { w * q[0].sin() } else { 0.0 };
+            let coriolis: f64 = (0..4).map(|jj| c[i][jj] * (q[i] - q[jj]).sin() * qd[jj] * qd[jj]).sum();
+            force - dv - coriolis
+        });
+        let expected = mass.lu().solve(&b).expect("M is positive definite");
+        let mut values = m.default_symbol_values();
+        for (s, v) in m.states.iter().zip(&x).chain(m.inputs.iter().zip(&u)) {
+            values[s.symbol.0 as usize] = *v;
+        }
+        for i in 0..4 {
+            let rate = 2 * i + 1;
+            let got = m.exprs.eval_at(m.f[rate], &values)
+                + (0..2).map(|jj| m.exprs.eval_at(m.g[jj][rate], &values) * u[jj]).sum::<f64>();
+            assert_eq!(m.exprs.eval_at(m.f[2 * i], &values), qd[i]);
+            let want = expected[i];
+            assert!((got - want).abs() <= 1e-10 * (1.0 + want.abs()), "q''{i} at {x:?}: {got} vs {want}");
+        }
+    }
+}
+
+/// A singular block among four coordinates is still the singular-mass-matrix error at
+/// the block: c and d enter L only through c' + d'.
+#[test]
+fn a_singular_block_among_four_coordinates_is_an_error() {
+    let text = "model singular4
+param J = 1; param k = 2
+coords a, b, c, d
+input u in [-1, 1]
+lagrangian {
+  L = J/2*a'^2 + J/2*b'^2 + J/2*(c' + d')^2 - k/2*(a - b)^2 - k/2*(b - c)^2 - k/2*d^2
+  force a = u
+}
+output y = b
+";
+    let file = SourceFile::new("singular4.lie", text);
+    let diags = match liectl_dsl::analyze(&file, &Default::default()) {
+        Ok(_) => panic!("a singular mass matrix analysed cleanly"),
+        Err(d) => d,
+    };
+    let rendered = liectl_dsl::diag::render_plain(&file, diags.iter());
+    assert!(rendered.contains("error: the mass matrix of this lagrangian is singular"), "{rendered}");
+    assert!(rendered.contains("det M(q) is identically zero"), "{rendered}");
+    assert!(
+        rendered.contains("M(q) = d^2 L/dq' dq' = [[J, 0, 0, 0], [0, J, 0, 0], [0, 0, J, J], [0, 0, J, J]]"),
+        "{rendered}"
+    );
 }

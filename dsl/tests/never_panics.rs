@@ -97,10 +97,11 @@ proptest! {
     #[test]
     fn mutated_examples(index in 0usize..64, cut in 0usize..4000, insert in proptest::sample::select(WORDS)) {
         // The two-link arm is the engine's stress case (seconds per analysis in a debug
-        // build); examples.rs covers it, a thousand mutations of it would take minutes.
+        // build), in both its forms; examples.rs covers them, a thousand mutations of them
+        // would take minutes.
         let files: Vec<_> = common::example_files()
             .into_iter()
-            .filter(|p| !p.ends_with("two_link_flexible_arm.lie"))
+            .filter(|p| !p.ends_with("two_link_flexible_arm.lie") && !p.ends_with("two_link_flexible_arm_el.lie"))
             .collect();
         let text = std::fs::read_to_string(&files[index % files.len()]).unwrap();
         let mut at = cut % (text.len() + 1);
