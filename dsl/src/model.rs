@@ -54,7 +54,8 @@ pub struct Mechanics {
     pub lhs: Vec<ExprId>,
     /// Each equation's right side, b_i = Q_i + dL/dq_i - sum_j d^2 L/(dq_i' dq_j) q_j'.
     pub rhs: Vec<ExprId>,
-    /// q'' = M(q)^-1 b, inputs included.
+    /// q'' = M(q)^-1 b, inputs included, as solved: (adj(M_B) b_B)_i * (det M_B)^-1 for
+    /// coordinate i of block B (f and g take the split of this, expanded where cheaper).
     pub accelerations: Vec<ExprId>,
 }
 

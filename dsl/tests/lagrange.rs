@@ -249,23 +249,8 @@ output y = ql
     same_model(&mut el, &mut ss, &[("qm'", "wm"), ("ql'", "wl")]);
 }
 
-/// The factors of `e`'s terms: `[[t1 factors], [t2 factors], ...]`.
-fn terms_and_factors(ex: &Exprs, e: ExprId) -> Vec<Vec<ExprId>> {
-    let terms = match ex.node(e) {
-        Node::Add(terms) => terms.to_vec(),
-        _ => vec![e],
-    };
-    terms
-        .iter()
-        .map(|&t| match ex.node(t) {
-            Node::Mul(factors) => factors.to_vec(),
-            _ => vec![t],
-        })
-        .collect()
-}
-
-/// Each acceleration divides by its block's determinant, one node per block: every term
-/// of q''_i has the factor (det M_B)^-1.
+/// Each acceleration divides by its block's determinant, one node per block: q''_i is a
+/// product with the factor (det M_B)^-1.
 fn assert_blocks_share_determinants(m: &mut Model, expected: &[&[usize]]) {
     let mech = m.mechanics.clone().expect("a lagrangian model");
     let blocks: Vec<&[usize]> = mech.blocks.iter().map(|b| b.coordinates.as_slice()).collect();
@@ -276,13 +261,8 @@ fn assert_blocks_share_determinants(m: &mut Model, expected: &[&[usize]]) {
         let inverse = ex.pow(block.determinant, minus_one);
         for &i in &block.coordinates {
             let a = mech.accelerations[i];
-            let terms = terms_and_factors(ex, a);
-            assert!(
-                terms.iter().all(|factors| factors.contains(&inverse)),
-                "q''{i} = {} has a term without 1/({})",
-                ex.print(a),
-                ex.print(block.determinant)
-            );
+            let divided = matches!(ex.node(a), Node::Mul(factors) if factors.contains(&inverse));
+            assert!(divided, "q''{i} = {} is not divided by {}", ex.print(a), ex.print(block.determinant));
         }
     }
 }

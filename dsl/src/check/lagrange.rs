@@ -426,20 +426,25 @@ impl Checker<'_> {
         self.diags.push(d);
     }
 
-    /// x' = f + g u for the coordinates: q' is the rate's state, q'' splits as a `der`.
+    /// x' = f + g u for the coordinates: q' is the rate's state, q'' splits as a `der`
+    /// equation does (g from the expanded q'', f as solved or expanded, whichever a step
+    /// computes with fewer operations).
     fn set_dynamics(&mut self, coordinates: &[Coordinate], mechanics: &Mechanics) {
         let inputs: Vec<SymbolId> = self.model.inputs.iter().map(|u| u.symbol).collect();
+        let states = self.model.state_symbols();
         let ex = &mut self.model.exprs;
         let zero = ex.zero();
         let at_zero: HashMap<SymbolId, ExprId> = inputs.iter().map(|&u| (u, zero)).collect();
         for (c, &a) in coordinates.iter().zip(&mechanics.accelerations) {
             self.model.f[c.position] = ex.sym(self.model.states[c.rate].symbol);
+            let expanded = ex.expand(a);
             for (j, &u) in inputs.iter().enumerate() {
                 self.model.g[j][c.position] = zero;
-                self.model.g[j][c.rate] = ex.diff(a, u);
+                self.model.g[j][c.rate] = ex.diff(expanded, u);
             }
-            let drift = ex.substitute(a, &at_zero);
-            self.model.f[c.rate] = ex.expand(drift);
+            let solved = ex.substitute(a, &at_zero);
+            let drift = ex.expand(solved);
+            self.model.f[c.rate] = crate::lie::cheaper(ex, drift, solved, &states);
         }
     }
 }

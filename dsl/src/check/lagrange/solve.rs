@@ -9,8 +9,8 @@
 //! minors; a zero entry contributes no term. Only det M_B is divided by, so no pivot can
 //! vanish at a state where M is regular (as a fraction-free elimination's could).
 //!
-//! Invariants: every acceleration of a block is `expand(sum_j adj_ij b_j) * d^-1` with the
-//! one node `d = det M_B` (so CSE evaluates each determinant and its reciprocal once), and
+//! Invariants: every acceleration of a block is `(sum_j adj_ij b_j) * d^-1` with the one
+//! node `d = det M_B` (so CSE evaluates each determinant and its reciprocal once), and
 //! det M is the product of the blocks' determinants, identically zero exactly when one of
 //! them is (which the caller reports as a singular mass matrix). A coupling-free model
 //! (M diagonal) divides each b_i by its own M_ii, as the equations written by hand would.
@@ -86,7 +86,9 @@ fn blocks_of(ex: &Exprs, mass: &[Vec<ExprId>]) -> Vec<Vec<usize>> {
     blocks
 }
 
-/// q''_i = expand(sum_j adj_ij b_j) * det^-1, the reciprocal one shared node.
+/// q''_i = (sum_j adj_ij b_j) * det^-1, the reciprocal one shared node. The sum is left
+/// as formed (each adj_ij and b_j expanded, their products not), as a written `der`
+/// equation is: the caller chooses between it and its expansion.
 fn divided(ex: &mut Exprs, adjugate: &[Vec<ExprId>], b: &[ExprId], determinant: ExprId) -> Vec<ExprId> {
     let minus_one = ex.num(Number::MINUS_ONE);
     let inverse = ex.pow(determinant, minus_one);
@@ -95,9 +97,7 @@ fn divided(ex: &mut Exprs, adjugate: &[Vec<ExprId>], b: &[ExprId], determinant: 
         .map(|row| {
             let terms: Vec<ExprId> = row.iter().zip(b).map(|(&a, &bj)| ex.mul(&[a, bj])).collect();
             let sum = ex.add(&terms);
-            let sum = ex.expand(sum);
-            let a = ex.mul(&[sum, inverse]);
-            ex.expand(a)
+            ex.mul(&[sum, inverse])
         })
         .collect()
 }
@@ -223,15 +223,6 @@ mod tests {
         assert_eq!(blocks_of(&ex, &m), [[0, 1, 2, 3, 4]]);
     }
 
-    /// The terms of `e` (`sum`) or its factors, `e` alone if it is neither a sum nor a product.
-    fn parts(ex: &Exprs, e: ExprId, sum: bool) -> Vec<ExprId> {
-        match (ex.node(e), sum) {
-            (Node::Add(terms), true) => terms.to_vec(),
-            (Node::Mul(factors), false) => factors.to_vec(),
-            _ => vec![e],
-        }
-    }
-
     /// Each acceleration of a block carries that block's reciprocal determinant.
     #[test]
     fn accelerations_share_their_block_determinant() {
@@ -251,8 +242,8 @@ mod tests {
             for &i in &block.coordinates {
                 let a = s.accelerations[i];
                 assert!(
-                    parts(&ex, a, true).iter().all(|&t| parts(&ex, t, false).contains(&inverse)),
-                    "q''{i} = {} has a term without 1/({})",
+                    matches!(ex.node(a), Node::Mul(factors) if factors.contains(&inverse)),
+                    "q''{i} = {} is not divided by {}",
                     ex.print(a),
                     ex.print(block.determinant)
                 );
