@@ -48,7 +48,7 @@ pub struct Mechanics {
     /// The diagonal blocks M splits into (the coordinates its zero entries do not couple),
     /// each solved on its own.
     pub blocks: Vec<MassBlock>,
-    /// det M(q), the product of the blocks' determinants.
+    /// det M(q), the product of the blocks' determinants, each expanded (for display).
     pub determinant: ExprId,
     /// Each equation's left side, M(q) q'' with q'' as symbols `q''` (for display only).
     pub lhs: Vec<ExprId>,
@@ -60,7 +60,8 @@ pub struct Mechanics {
 }
 
 /// One diagonal block of the mass matrix: its coordinates (indices into `coordinates`,
-/// ascending) and its determinant, expanded: one node, shared by the block's accelerations.
+/// ascending) and its determinant, the one node the block's accelerations divide by
+/// (expanded where that is a single term, else as the cofactor expansion formed it).
 #[derive(Clone, Debug)]
 pub struct MassBlock {
     pub coordinates: Vec<usize>,

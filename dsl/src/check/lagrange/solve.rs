@@ -10,19 +10,21 @@
 //! vanish at a state where M is regular (as a fraction-free elimination's could).
 //!
 //! Invariants: every acceleration of a block is `(sum_j adj_ij b_j) * d^-1` with the one
-//! node `d = det M_B` (so CSE evaluates each determinant and its reciprocal once), and
-//! det M is the product of the blocks' determinants, identically zero exactly when one of
-//! them is (which the caller reports as a singular mass matrix). A coupling-free model
+//! node `d = det M_B` (so CSE evaluates each determinant and its reciprocal once; `d` is
+//! the expanded determinant where that is one term, else the first row's expansion as
+//! formed, see [`divisor`]), and det M is the product of the blocks' expanded
+//! determinants, identically zero exactly when one of them is (which the caller reports
+//! as a singular mass matrix). A coupling-free model
 //! (M diagonal) divides each b_i by its own M_ii, as the equations written by hand would.
 
 use crate::model::MassBlock as Block;
-use crate::sym::{ExprId, Exprs, Number};
+use crate::sym::{ExprId, Exprs, Node, Number};
 use std::collections::HashMap;
 
 /// q'' = M^-1 b, block by block.
 pub(super) struct Solution {
     pub blocks: Vec<Block>,
-    /// det M, the product of the blocks' determinants (each expanded).
+    /// det M, the product of the blocks' expanded determinants.
     pub determinant: ExprId,
     pub accelerations: Vec<ExprId>,
 }
@@ -33,11 +35,14 @@ pub(super) fn solve(ex: &mut Exprs, mass: &[Vec<ExprId>], rhs: &[ExprId]) -> Res
     let mut accelerations = vec![zero; mass.len()];
     let mut blocks = Vec::new();
     let mut singular = false;
+    let mut expanded_dets = Vec::new();
     for coordinates in blocks_of(ex, mass) {
         let sub: Vec<Vec<ExprId>> =
             coordinates.iter().map(|&i| coordinates.iter().map(|&j| mass[i][j]).collect()).collect();
-        let (determinant, adjugate) = adjugate(ex, &sub);
-        if ex.is_zero(determinant) {
+        let (expanded, adjugate) = adjugate(ex, &sub);
+        expanded_dets.push(expanded);
+        let determinant = divisor(ex, &sub, &adjugate, expanded);
+        if ex.is_zero(expanded) {
             singular = true;
         } else {
             let b: Vec<ExprId> = coordinates.iter().map(|&i| rhs[i]).collect();
@@ -47,8 +52,7 @@ pub(super) fn solve(ex: &mut Exprs, mass: &[Vec<ExprId>], rhs: &[ExprId]) -> Res
         }
         blocks.push(Block { coordinates, determinant });
     }
-    let dets: Vec<ExprId> = blocks.iter().map(|b| b.determinant).collect();
-    let determinant = ex.mul(&dets);
+    let determinant = ex.mul(&expanded_dets);
     if singular {
         return Err(determinant);
     }
@@ -84,6 +88,20 @@ fn blocks_of(ex: &Exprs, mass: &[Vec<ExprId>]) -> Vec<Vec<usize>> {
         blocks.push(members);
     }
     blocks
+}
+
+/// The form of det M_B the accelerations divide by: `expanded` where it is one term (a
+/// constant J1, or Ja*Jb once the cofactors cancel), else the expansion along the first
+/// row as formed, sum_j M_0j adj_j0, which keeps the entries M_ij whole, as a hand-written
+/// det = d11*d22 - d12^2 does: the Lie derivatives then differentiate the entries, which f
+/// already computes, instead of the expansion's products of their terms (on the two-link
+/// arm, L_f^4 y1 takes 267 operations instead of 294).
+fn divisor(ex: &mut Exprs, m: &[Vec<ExprId>], adjugate: &[Vec<ExprId>], expanded: ExprId) -> ExprId {
+    if !matches!(ex.node(expanded), Node::Add(_)) {
+        return expanded;
+    }
+    let terms: Vec<ExprId> = (0..m.len()).map(|j| ex.mul(&[m[0][j], adjugate[j][0]])).collect();
+    ex.add(&terms)
 }
 
 /// q''_i = (sum_j adj_ij b_j) * det^-1, the reciprocal one shared node. The sum is left
@@ -162,7 +180,6 @@ impl Minors<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sym::Node;
 
     /// A dense symbolic n x n: `m{i}{j}`.
     fn symbolic(ex: &mut Exprs, n: usize) -> Vec<Vec<ExprId>> {
