@@ -1,7 +1,8 @@
 //! `liectl sim` on a MIMO model: Spong's two-link arm with flexible joints
 //! (`examples/two_link_flexible_arm.lie`) tracks both link angles along
 //! `examples/scenarios/two_link.toml` with each of its controllers, u = A(x)^-1 (v - b(x)),
-//! interpreted.
+//! interpreted; and so does the same arm derived from its Lagrangian
+//! (`examples/two_link_flexible_arm_el.lie`).
 
 mod sim_common;
 
@@ -10,7 +11,16 @@ use std::process::Command;
 
 #[test]
 fn every_two_link_controller_tracks_both_outputs() {
-    let model = example("two_link_flexible_arm.lie");
+    tracks_both_outputs("two_link_flexible_arm.lie");
+}
+
+#[test]
+fn the_two_link_arm_from_its_lagrangian_tracks_as_well() {
+    tracks_both_outputs("two_link_flexible_arm_el.lie");
+}
+
+fn tracks_both_outputs(file: &str) {
+    let model = example(file);
     let scenario = example("scenarios/two_link.toml");
     let out = Command::new(env!("CARGO_BIN_EXE_liectl"))
         .args(["sim", model.to_str().unwrap(), "--controller", "all", "--scenario", scenario.to_str().unwrap()])

@@ -14,8 +14,8 @@
 //! the expanded determinant where that is one term, else the first row's expansion as
 //! formed, see [`divisor`]), and det M is the product of the blocks' expanded
 //! determinants, identically zero exactly when one of them is (which the caller reports
-//! as a singular mass matrix). A coupling-free model
-//! (M diagonal) divides each b_i by its own M_ii, as the equations written by hand would.
+//! as a singular mass matrix). A coupling-free model (M diagonal) divides each b_i by its
+//! own M_ii, as the equations written by hand would.
 
 use crate::model::MassBlock as Block;
 use crate::sym::{ExprId, Exprs, Node, Number};
