@@ -374,3 +374,19 @@ output y = b
         "{rendered}"
     );
 }
+
+/// More coordinates than the solve's bit sets hold is an error, not a panic.
+#[test]
+fn sixty_four_coordinates_are_an_error() {
+    let names: Vec<String> = (0..64).map(|i| format!("q{i}")).collect();
+    let kinetic: Vec<String> = names.iter().map(|q| format!("{q}'^2/2")).collect();
+    let text = format!(
+        "model many\ncoords {}\ninput u in [-1, 1]\nlagrangian {{\n  L = {}\n  force q0 = u\n}}\noutput y = q0\n",
+        names.join(", "),
+        kinetic.join(" + ")
+    );
+    let file = SourceFile::new("many.lie", text);
+    let Err(diags) = liectl_dsl::analyze(&file, &Default::default()) else { panic!("64 coordinates analysed") };
+    let rendered = liectl_dsl::diag::render_plain(&file, diags.iter());
+    assert!(rendered.contains("at most 63 coordinates, found 64"), "{rendered}");
+}

@@ -303,7 +303,7 @@ impl Checker<'_> {
     }
 
     /// M(q), b(q, q', u) and q'' = M^-1 b; `None` after an error (L not quadratic in the
-    /// rates, M singular).
+    /// rates, M singular, more coordinates than the solve's bit sets hold).
     fn euler_lagrange(
         &mut self,
         keyword: &Ident,
@@ -312,6 +312,18 @@ impl Checker<'_> {
         coordinates: &[Coordinate],
     ) -> Option<Mechanics> {
         let n = coordinates.len();
+        // error: liectl solves for the accelerations of at most 63 coordinates
+        if n > solve::MAX_COORDINATES {
+            self.diags.push(
+                Diagnostic::error(format!(
+                    "liectl solves for the accelerations of at most {} coordinates, found {n}",
+                    solve::MAX_COORDINATES
+                ))
+                .at(keyword.span, "this lagrangian")
+                .help("write the larger model in state-space form, `der(s) = ...`"),
+            );
+            return None;
+        }
         let q: Vec<SymbolId> = coordinates.iter().map(|c| self.model.states[c.position].symbol).collect();
         let rates: Vec<SymbolId> = coordinates.iter().map(|c| self.model.states[c.rate].symbol).collect();
         let ex = &mut self.model.exprs;

@@ -21,6 +21,10 @@ use crate::model::MassBlock as Block;
 use crate::sym::{ExprId, Exprs, Node, Number};
 use std::collections::HashMap;
 
+/// The most coordinates a block may have: the minors' rows and columns are bit sets of a
+/// `u64`, one bit left for the mask of all of them.
+pub(super) const MAX_COORDINATES: usize = 63;
+
 /// q'' = M^-1 b, block by block.
 pub(super) struct Solution {
     pub blocks: Vec<Block>,
@@ -123,7 +127,7 @@ fn divided(ex: &mut Exprs, adjugate: &[Vec<ExprId>], b: &[ExprId], determinant: 
 /// det M and adj(M), the transposed matrix of cofactors (M adj(M) = det(M) I), expanded.
 pub(super) fn adjugate(ex: &mut Exprs, m: &[Vec<ExprId>]) -> (ExprId, Vec<Vec<ExprId>>) {
     let n = m.len();
-    assert!(n <= Minors::MAX, "a block of {n} coordinates");
+    assert!(n <= MAX_COORDINATES, "a block of {n} coordinates");
     let all = (1u64 << n) - 1;
     let mut minors = Minors { m, memo: HashMap::new() };
     let determinant = minors.of(ex, all, all);
@@ -145,9 +149,6 @@ struct Minors<'m> {
 }
 
 impl Minors<'_> {
-    /// The most rows a bit set holds (one bit is left for the mask of all of them).
-    const MAX: usize = 63;
-
     /// det of the rows `rows` and columns `cols` (as many of each), by Laplace expansion
     /// along the first of the rows.
     fn of(&mut self, ex: &mut Exprs, rows: u64, cols: u64) -> ExprId {
@@ -161,7 +162,7 @@ impl Minors<'_> {
         let rest = rows & !(1 << r);
         let mut terms = Vec::new();
         let mut sign_negative = false;
-        for c in (0..Self::MAX).filter(|&c| cols & (1 << c) != 0) {
+        for c in (0..MAX_COORDINATES).filter(|&c| cols & (1 << c) != 0) {
             let entry = self.m[r][c];
             if !ex.is_zero(entry) {
                 let minor = self.of(ex, rest, cols & !(1 << c));
