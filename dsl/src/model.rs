@@ -45,14 +45,27 @@ pub struct Mechanics {
     pub forces: Vec<ExprId>,
     /// M(q) = d^2 L / dq' dq'.
     pub mass_matrix: Vec<Vec<ExprId>>,
-    /// det M(q), expanded: one node, shared by every acceleration.
+    /// The diagonal blocks M splits into (the coordinates its zero entries do not couple),
+    /// each solved on its own.
+    pub blocks: Vec<MassBlock>,
+    /// det M(q), the product of the blocks' determinants, each expanded (for display).
     pub determinant: ExprId,
     /// Each equation's left side, M(q) q'' with q'' as symbols `q''` (for display only).
     pub lhs: Vec<ExprId>,
     /// Each equation's right side, b_i = Q_i + dL/dq_i - sum_j d^2 L/(dq_i' dq_j) q_j'.
     pub rhs: Vec<ExprId>,
-    /// q'' = M(q)^-1 b, inputs included.
+    /// q'' = M(q)^-1 b, inputs included, as solved: (adj(M_B) b_B)_i * (det M_B)^-1 for
+    /// coordinate i of block B (f and g take the split of this, expanded where cheaper).
     pub accelerations: Vec<ExprId>,
+}
+
+/// One diagonal block of the mass matrix: its coordinates (indices into `coordinates`,
+/// ascending) and its determinant, the one node the block's accelerations divide by
+/// (expanded where that is a single term, else as the cofactor expansion formed it).
+#[derive(Clone, Debug)]
+pub struct MassBlock {
+    pub coordinates: Vec<usize>,
+    pub determinant: ExprId,
 }
 
 #[derive(Clone, Debug)]
