@@ -17,6 +17,9 @@ use liectl_runtime::{Limits, Status, Telemetry};
 #[derive(Clone, Debug)]
 pub struct Interpreted {
     ir: ControllerIr,
+    /// `ir.finish` and the least reciprocal condition number, converted to `f64` once.
+    finish: FinishValues,
+    min_rcond: f64,
     name: String,
     /// The controller's program in register form.
     tape: Tape,
@@ -42,6 +45,28 @@ pub struct Interpreted {
     rcond: f64,
     outputs: Vec<f64>,
     log: Vec<(&'static str, f64)>,
+}
+
+/// [`Finish`] with its exact gains as `f64`, per output (what the generated code has as
+/// literals).
+#[derive(Clone, Debug)]
+enum FinishValues {
+    Fl { integral: Option<Vec<f64>> },
+    Sta { a: Vec<f64>, w: Vec<f64>, integral: Option<Vec<f64>> },
+    Pid { ki: f64 },
+}
+
+impl FinishValues {
+    fn new(finish: &Finish) -> FinishValues {
+        let values = |v: &[liectl_dsl::sym::Number]| v.iter().map(|n| n.to_f64()).collect::<Vec<f64>>();
+        match finish {
+            Finish::Fl { integral } => FinishValues::Fl { integral: integral.as_deref().map(values) },
+            Finish::Sta { a, w, integral } => {
+                FinishValues::Sta { a: values(a), w: values(w), integral: integral.as_deref().map(values) }
+            }
+            Finish::Pid { ki } => FinishValues::Pid { ki: ki.to_f64() },
+        }
+    }
 }
 
 /// The most outputs the interpreter runs a MIMO law for (the runtime's functions are
@@ -73,6 +98,8 @@ impl Interpreted {
         tape.set_symbols(&mut registers, &model.default_symbol_values());
         let register = |s: SymbolId| tape.symbol_register(s);
         Some(Interpreted {
+            finish: FinishValues::new(&ir.finish),
+            min_rcond: ir.controller.min_rcond.to_f64(),
             name: name.to_string(),
             state_registers: model.states.iter().map(|s| register(s.symbol)).collect(),
             reference_registers: compiled.ir.reference_symbols.iter().map(|&s| register(s)).collect(),
@@ -200,22 +227,22 @@ impl Interpreted {
         let limits = self.limits[0];
         let state = &mut self.state[0];
         let mut sigma = 0.0;
-        let out = match &self.ir.finish {
-            Finish::Fl { integral } => {
-                let integral = integral.as_ref().map(|c0| (&mut state.integral, c0[0].to_f64()));
+        let out = match &self.finish {
+            FinishValues::Fl { integral } => {
+                let integral = integral.as_ref().map(|c0| (&mut state.integral, c0[0]));
                 control::finish_fl(o[0], o[1], o[2], integral, dt, limits)
             }
-            Finish::Sta { a, w, integral } => {
+            FinishValues::Sta { a, w, integral } => {
                 sigma = o[0];
                 let twisting = Twisting {
-                    a: a[0].to_f64(),
-                    w: w[0].to_f64(),
+                    a: a[0],
+                    w: w[0],
                     nu: &mut state.twisting,
-                    integral: integral.as_ref().map(|alpha0| (&mut state.integral, alpha0[0].to_f64())),
+                    integral: integral.as_ref().map(|alpha0| (&mut state.integral, alpha0[0])),
                 };
                 control::finish_sta(o[0], o[1], o[2], o[3], twisting, dt, limits)
             }
-            Finish::Pid { ki } => control::finish_pid(o[0], o[1], &mut state.integral, ki.to_f64(), dt, limits),
+            FinishValues::Pid { ki } => control::finish_pid(o[0], o[1], &mut state.integral, *ki, dt, limits),
         };
         self.status = out.status;
         self.telemetry[0] =
@@ -232,22 +259,22 @@ impl Interpreted {
         let o = &self.outputs;
         let take = |at: usize| -> [f64; M] { std::array::from_fn(|i| o[at + i]) };
         let matrix = |at: usize| -> [[f64; M]; M] { std::array::from_fn(|i| take(at + i * M)) };
-        let numbers = |v: &[liectl_dsl::sym::Number]| -> [f64; M] { std::array::from_fn(|i| v[i].to_f64()) };
+        let numbers = |v: &[f64]| -> [f64; M] { std::array::from_fn(|i| v[i]) };
         let limits: [Limits<f64>; M] = std::array::from_fn(|i| self.limits[i]);
         let mut states = InternalStates::<f64, M>::default();
         for (i, s) in self.state.iter().enumerate() {
             states.integral[i] = s.integral;
             states.twisting[i] = s.twisting;
         }
-        let min_rcond = self.ir.controller.min_rcond.to_f64();
-        let (out, sigma) = match &self.ir.finish {
-            Finish::Fl { integral } => {
+        let min_rcond = self.min_rcond;
+        let (out, sigma) = match &self.finish {
+            FinishValues::Fl { integral } => {
                 let integral = integral.as_ref().map(|c0| (&mut states.integral, numbers(c0)));
                 let out =
                     control::finish_fl_mimo(take(0), &matrix(M), take(M + M * M), integral, min_rcond, dt, limits);
                 (out, [0.0; M])
             }
-            Finish::Sta { a, w, integral } => {
+            FinishValues::Sta { a, w, integral } => {
                 let sigma = take(0);
                 let twisting = TwistingAll {
                     a: numbers(a),
@@ -267,7 +294,7 @@ impl Interpreted {
                 );
                 (out, sigma)
             }
-            Finish::Pid { .. } => unreachable!("synthesis refuses `pid` with several outputs"),
+            FinishValues::Pid { .. } => unreachable!("synthesis refuses `pid` with several outputs"),
         };
         for (i, s) in self.state.iter_mut().enumerate() {
             s.integral = states.integral[i];
