@@ -59,7 +59,7 @@ pub struct Analysis {
     /// `n - sum r_i` (0 when full-state linearizable).
     pub zero_dynamics_dimension: usize,
     /// For a square model with zero dynamics: their linearization at the operating point
-    /// (x = 0) and whether it is stable.
+    /// (the `operating` line's, or x = 0) and whether it is stable.
     pub zero_dynamics: Option<crate::zero_dynamics::ZeroDynamics>,
     pub full_state_linearizable: bool,
     pub singularity: Singularity,
@@ -117,8 +117,10 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
         None => Singularity::None,
     };
     report_singularity(model, &decoupling, determinant, &singularity, diags);
-    let zero_dynamics =
-        (total < n && square).then(|| crate::zero_dynamics::linearized(model, &f, &g, &relative_degree, &values));
+    let zero_dynamics = (total < n && square).then(|| {
+        let x0 = model.operating_state(&values);
+        crate::zero_dynamics::linearized(model, &f, &g, &relative_degree, &values, &x0)
+    });
     // warning: the model has zero dynamics of dimension 2 (relative degree 2 of 4 states)
     //   = note: linearized at x = 0 (V = 0), the zero dynamics have the eigenvalues ...
     if let Some(zero) = &zero_dynamics {

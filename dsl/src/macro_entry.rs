@@ -140,8 +140,8 @@ fn collect(tokens: TokenStream, out: &mut Vec<(usize, usize, String, Span)>) {
 /// What a model that compiles must not pass over in silence, as a warning rustc prints at
 /// `span`: stable Rust has no way for a proc macro to emit a warning, so it is a
 /// deprecated item's note, used there (`#[allow(deprecated)]` on an enclosing module
-/// silences it). Today: the zero dynamics, their dimension and their linearized
-/// stability.
+/// silences it). Today: the zero dynamics, their dimension and their stability, linearized
+/// at the operating point (the `operating` line's, or x = 0).
 ///
 /// ```text
 /// warning: use of deprecated unit struct `...::ZeroDynamics`: `flexible_joint_collocated` has zero

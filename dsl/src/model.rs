@@ -32,6 +32,19 @@ pub struct Model {
     pub controllers: Vec<Controller>,
     /// What a `lagrangian` block derived, for `liectl inspect --explain`.
     pub mechanics: Option<Mechanics>,
+    /// The `operating` line, if the file has one (the zero-dynamics check linearizes
+    /// there; without one, at the origin).
+    pub operating: Option<OperatingPoint>,
+}
+
+/// The declared operating point: `operating theta1 = pi/2, theta2 = 0`.
+#[derive(Clone, Debug)]
+pub struct OperatingPoint {
+    /// One value per state, in `state` order (0 where the line does not name it): each
+    /// an expression of numbers and parameters, so `--param` moves the point with them.
+    pub state: Vec<ExprId>,
+    /// The whole line.
+    pub span: Span,
 }
 
 /// The Euler-Lagrange equations of a `lagrangian` block, d/dt(dL/dq') - dL/dq = Q,
@@ -133,6 +146,15 @@ impl Model {
 
     pub fn state_index(&self, name: &str) -> Option<usize> {
         self.states.iter().position(|s| s.name == name)
+    }
+
+    /// The operating point x0 for these symbol values (the parameters'), one entry per
+    /// state: the `operating` line's, or the origin without one.
+    pub fn operating_state(&self, values: &[f64]) -> Vec<f64> {
+        match &self.operating {
+            Some(point) => point.state.iter().map(|&e| self.exprs.eval_at(e, values)).collect(),
+            None => vec![0.0; self.states.len()],
+        }
     }
 }
 

@@ -1,10 +1,12 @@
 //! The zero dynamics of a model whose relative degrees add up to less than its states, and
 //! whether they are stable, from the linearization at the operating point.
 //!
-//! The operating point is the origin, x0 = 0, held by the constant input u0 that solves
-//! f(x0) + g(x0) u0 = 0 (in the least-squares sense; if the residual is not zero, x0 is
-//! not an equilibrium and no verdict is given). Linearized there, x' = A x + B u,
-//! y = C x with A = ∂(f + g u0)/∂x, B = g(x0), C = ∂h/∂x. The output and its first r_i - 1
+//! The operating point x0 is the model's `operating` line (`operating theta1 = pi/2`;
+//! states it does not name are 0), or the origin x0 = 0 without one. It is held by the
+//! constant input u0 that solves f(x0) + g(x0) u0 = 0 (in the least-squares sense; if the
+//! residual is not zero, x0 is not an equilibrium and no verdict is given). Linearized
+//! there, in the deviations from (x0, u0), x' = A x + B u, y = C x with
+//! A = ∂(f + g u0)/∂x, B = g(x0), C = ∂h/∂x, all at x0. The output and its first r_i - 1
 //! derivatives vanish on the subspace Z = ker Ξ, Ξ the rows C_i A^k (k < r_i); the input
 //! u = -L^-1 M x (L_ij = C_i A^(r_i - 1) B_j, the decoupling matrix at x0, and
 //! M_i = C_i A^(r_i)) keeps them there, and A - B L^-1 M leaves Z invariant. Its
@@ -26,7 +28,9 @@ use nalgebra::{DMatrix, DVector, Schur, SymmetricEigen};
 pub struct ZeroDynamics {
     /// n - sum r_i.
     pub dimension: usize,
-    /// The operating point's input u0 (the state is 0).
+    /// The operating point x0, one entry per state (all 0 without an `operating` line).
+    pub state: Vec<f64>,
+    /// The operating point's input u0 (0 where x0 is not an equilibrium).
     pub input: Vec<f64>,
     pub verdict: Verdict,
 }
@@ -35,11 +39,11 @@ pub struct ZeroDynamics {
 pub enum Verdict {
     /// The eigenvalues (real, imaginary) of the linearized zero dynamics, and what they say.
     Eigenvalues { values: Vec<(f64, f64)>, stability: Stability },
-    /// f(0) + g(0) u0 is not 0 for any u0: the residual's largest entry.
+    /// f(x0) + g(x0) u0 is not 0 for any u0: the residual's largest entry.
     NotAnEquilibrium { residual: f64 },
     /// The decoupling matrix is singular at the operating point.
     SingularDecoupling,
-    /// A decomposition did not converge, or the linearization is not finite at x = 0.
+    /// A decomposition did not converge, or the linearization is not finite at x0.
     NoConvergence,
 }
 
@@ -55,7 +59,8 @@ pub enum Stability {
 }
 
 impl ZeroDynamics {
-    /// One line for messages: "linearized at x = 0 (u0 = 0), eigenvalues ±8.1i: ...".
+    /// One line for messages: "linearized at x = 0 (u = 0), the zero dynamics have the
+    /// eigenvalues ±8.1i: ...", or "linearized at theta1 = 1.5708, z = 0 (u = 2), ...".
     pub fn describe(&self, model: &Model) -> String {
         let inputs = model
             .inputs
@@ -64,7 +69,8 @@ impl ZeroDynamics {
             .map(|(u, v)| format!("{} = {}", u.name, short(*v)))
             .collect::<Vec<_>>()
             .join(", ");
-        let at = if inputs.is_empty() { "at x = 0".to_string() } else { format!("at x = 0 ({inputs})") };
+        let point = self.point(model);
+        let at = if inputs.is_empty() { format!("at {point}") } else { format!("at {point} ({inputs})") };
         match &self.verdict {
             Verdict::Eigenvalues { values, stability } => {
                 let list = values.iter().map(|&(re, im)| complex(re, im)).collect::<Vec<_>>().join(", ");
@@ -80,17 +86,38 @@ impl ZeroDynamics {
                 let noun = if values.len() == 1 { "eigenvalue" } else { "eigenvalues" };
                 format!("linearized {at}, the zero dynamics have the {noun} {list}: {what}")
             }
-            Verdict::NotAnEquilibrium { residual } => format!(
-                "x = 0 is not an equilibrium (|f(0) + g(0) u| is at least {} for every constant u), so their stability was not checked",
-                short(*residual)
-            ),
+            Verdict::NotAnEquilibrium { residual } => {
+                let (what, field) = if self.at_origin() {
+                    (point, "f(0) + g(0) u")
+                } else {
+                    (format!("the operating point {point}"), "f(x0) + g(x0) u")
+                };
+                format!(
+                    "{what} is not an equilibrium (|{field}| is at least {} for every constant u), so their stability was not checked",
+                    short(*residual)
+                )
+            }
             Verdict::SingularDecoupling => {
                 format!("the decoupling matrix is singular {at}, so their stability there was not checked")
             }
             Verdict::NoConvergence => {
-                "the linearization at x = 0 is not finite, or its eigenvalues did not converge".to_string()
+                format!("the linearization at {point} is not finite, or its eigenvalues did not converge")
             }
         }
+    }
+
+    /// The operating point as printed: `x = 0`, or every state's value
+    /// (`theta1 = 1.5708, theta2 = 0`).
+    pub fn point(&self, model: &Model) -> String {
+        if self.at_origin() {
+            return "x = 0".to_string();
+        }
+        let values = model.states.iter().zip(&self.state).map(|(s, &v)| format!("{} = {}", s.name, short(v)));
+        values.collect::<Vec<_>>().join(", ")
+    }
+
+    fn at_origin(&self) -> bool {
+        self.state.iter().all(|&v| v == 0.0)
     }
 
     /// Whether the check found them not asymptotically stable, or could not tell.
@@ -99,29 +126,34 @@ impl ZeroDynamics {
     }
 }
 
-/// The linearized zero dynamics of `model` at x = 0 (see the module doc). `f`, `g` are the
-/// nominal fields, `values` every symbol's value (the parameters'; states are set to 0).
+/// The linearized zero dynamics of `model` at the operating point `x0`, one value per state
+/// (see the module doc; [`Model::operating_state`] gives the declared one). `f`, `g` are
+/// the nominal fields, `values` every symbol's value (the parameters'; the states are set
+/// to `x0`, the inputs to 0).
 pub fn linearized(
     model: &mut Model,
     f: &[ExprId],
     g: &[Vec<ExprId>],
     relative_degree: &[usize],
     values: &[f64],
+    x0: &[f64],
 ) -> ZeroDynamics {
     let states = model.state_symbols();
     let (n, m) = (states.len(), g.len());
     let dimension = n - relative_degree.iter().sum::<usize>();
+    // (A short `x0` is padded with zeros.)
+    let state: Vec<f64> = (0..n).map(|i| x0.get(i).copied().unwrap_or(0.0)).collect();
     let mut point = values.to_vec();
-    for &s in &states {
-        point[s.0 as usize] = 0.0;
+    for (&s, &v) in states.iter().zip(&state) {
+        point[s.0 as usize] = v;
     }
     let exprs = &mut model.exprs;
     let at = |exprs: &crate::sym::Exprs, e: ExprId| exprs.eval_at(e, &point);
     let f0 = DVector::from_iterator(n, f.iter().map(|&e| at(exprs, e)));
     let b = DMatrix::from_fn(n, m, |i, j| at(exprs, g[j][i]));
     // u0 = argmin |f0 + B u|.
-    let undecided = |verdict| ZeroDynamics { dimension, input: vec![0.0; m], verdict };
-    // (NaN or infinity at x = 0, a division by a state say: no linearization there.)
+    let undecided = |verdict| ZeroDynamics { dimension, state: state.clone(), input: vec![0.0; m], verdict };
+    // (NaN or infinity at x0, a division by a state say: no linearization there.)
     if !f0.iter().chain(b.iter()).all(|v| v.is_finite()) {
         return undecided(Verdict::NotAnEquilibrium { residual: f64::INFINITY });
     }
@@ -134,7 +166,9 @@ pub fn linearized(
     if residual.is_nan() || residual > 1e-9 * (1.0 + f0.amax()) {
         return undecided(Verdict::NotAnEquilibrium { residual });
     }
-    let input: Vec<f64> = u0.iter().copied().collect();
+    // An input that is 0 but for rounding (a sin(pi) in f(x0)) is 0.
+    let negligible = 1e-12 * (1.0 + u0.amax());
+    let input: Vec<f64> = u0.iter().map(|&u| if u.abs() <= negligible { 0.0 } else { u }).collect();
     let jacobian = |exprs: &mut crate::sym::Exprs, e: ExprId, x: SymbolId| {
         let d = exprs.diff(e, x);
         exprs.eval_at(d, &point)
@@ -153,7 +187,7 @@ pub fn linearized(
     }
     let outputs: Vec<ExprId> = model.outputs.iter().map(|o| o.expr).collect();
     let c = DMatrix::from_fn(outputs.len(), n, |i, j| jacobian(exprs, outputs[i], states[j]));
-    let with = |verdict| ZeroDynamics { dimension, input: input.clone(), verdict };
+    let with = |verdict| ZeroDynamics { dimension, state: state.clone(), input: input.clone(), verdict };
     if !a.iter().chain(c.iter()).all(|v| v.is_finite()) {
         return with(Verdict::NoConvergence);
     }

@@ -23,7 +23,8 @@ pub struct Report {
     pub relative_degree: Vec<usize>,
     pub full_state_linearizable: bool,
     pub zero_dynamics_dimension: usize,
-    /// With zero dynamics (square models): their linearization at x = 0.
+    /// With zero dynamics (square models): their linearization at the operating point (the
+    /// model's `operating` line, or x = 0).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub zero_dynamics: Option<ZeroDynamicsEntry>,
     pub lie: Vec<LieEntry>,
@@ -40,11 +41,14 @@ pub struct Report {
     pub explain: Option<Explain>,
 }
 
-/// The zero dynamics linearized at the operating point x = 0 (held by `input`).
+/// The zero dynamics linearized at the operating point `state` (held by `input`).
 #[derive(Debug, Serialize)]
 pub struct ZeroDynamicsEntry {
     pub dimension: usize,
-    /// The constant input that holds x = 0, one per input.
+    /// The operating point x0, one value per state in `states` order: the model's
+    /// `operating` line (states it does not name are 0), or all 0 without one.
+    pub state: Vec<f64>,
+    /// The constant input that holds x0, one per input.
     pub input: Vec<f64>,
     /// The eigenvalues as `[re, im]`, when they could be computed.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -308,6 +312,7 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>) ->
             };
             ZeroDynamicsEntry {
                 dimension: z.dimension,
+                state: z.state.clone(),
                 input: z.input.clone(),
                 eigenvalues,
                 stability: stability.into(),

@@ -88,6 +88,43 @@ fn an_invalid_model_exits_1_with_the_report_on_stderr() {
 }
 
 #[test]
+fn inspect_prints_the_declared_operating_point() {
+    // z' = -(cos(x10) + b) z + a b sin(x10) once y = x1 is held at x10 (u = a sin(x10) - z):
+    // the eigenvalue -(cos(pi) + 1/2) = 0.5 at x1 = pi, unstable; -1.5 at the origin.
+    let dir = std::env::temp_dir().join(format!("liectl-operating-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = "model link\nparam a = 2\nparam b = 0.5\nstate x1, x2, z\ninput u\n\
+                der(x1) = x2\nder(x2) = -a*sin(x1) + z + u\nder(z) = -cos(x1)*z + b*u\noutput y = x1\n";
+    let path = dir.join("link.lie");
+    std::fs::write(&path, format!("{text}operating x1 = pi\n")).unwrap();
+    let path = path.to_str().unwrap();
+    let out = liectl(&["inspect", path]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report = String::from_utf8(out.stdout).unwrap();
+    let line = "warning: linearized at x1 = 3.1416, x2 = 0, z = 0 (u = 0), the zero dynamics have the eigenvalue 0.5";
+    assert!(report.contains(line), "{report}");
+    // The compile-time warning's note says the same.
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("note: linearized at x1 = 3.1416, x2 = 0, z = 0 (u = 0)"), "{err}");
+    let v = json(&["inspect", path, "--json"]);
+    let zero = &v["zero_dynamics"];
+    assert_eq!(zero["state"], serde_json::json!([std::f64::consts::PI, 0.0, 0.0]));
+    assert_eq!(zero["input"], serde_json::json!([0.0]));
+    assert_eq!(zero["stability"], "unstable");
+    assert!((zero["eigenvalues"][0][0].as_f64().unwrap() - 0.5).abs() < 1e-9, "{zero}");
+    assert!(zero["summary"].as_str().unwrap().starts_with("linearized at x1 = 3.1416"), "{zero}");
+    // Without the line: the origin, as before.
+    std::fs::write(path, text).unwrap();
+    let v = json(&["inspect", path, "--json"]);
+    let zero = &v["zero_dynamics"];
+    assert_eq!(zero["state"], serde_json::json!([0.0, 0.0, 0.0]));
+    assert_eq!(zero["stability"], "asymptotically stable");
+    assert!((zero["eigenvalues"][0][0].as_f64().unwrap() + 1.5).abs() < 1e-9, "{zero}");
+    assert!(zero["summary"].as_str().unwrap().starts_with("linearized at x = 0 (u = 0)"), "{zero}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_bad_command_line_exits_2() {
     let path = example("flexible_joint.lie");
     let path = path.to_str().unwrap();

@@ -1,11 +1,11 @@
 //! Semantic checks: from the syntax tree to a [`Model`], reporting every problem found.
 //!
 //! One `check_*` function per rule family, run in dependency order: names and
-//! duplicates, constants, parameters, intervals, `let`s (with cycle detection), the
-//! dynamics (split into `f` and `g`, with the input-affine check; a `lagrangian` block's
-//! Euler-Lagrange equations come from `lagrange.rs`), outputs, controller blocks, and unused
-//! definitions. Each check reports and goes on; the pipeline stops at
-//! the barrier after this phase.
+//! duplicates, constants, parameters, intervals, the `operating` point, `let`s (with
+//! cycle detection), the dynamics (split into `f` and `g`, with the input-affine check; a
+//! `lagrangian` block's Euler-Lagrange equations come from `lagrange.rs`), outputs,
+//! controller blocks, and unused definitions. Each check reports and goes on; the
+//! pipeline stops at the barrier after this phase.
 
 mod lagrange;
 mod lower;
@@ -15,7 +15,7 @@ pub use lower::{FUNCTION_NAMES, is_function};
 pub use names::{edit_distance, nearest};
 
 use crate::diag::{Diagnostic, Diagnostics};
-use crate::model::{Const, Controller, Let, Model, Output, Param, Variable};
+use crate::model::{Const, Controller, Let, Model, OperatingPoint, Output, Param, Variable};
 use crate::source::Span;
 use crate::sym::{ExprId, Exprs, Number, SymbolId};
 use crate::syntax::ast::{self, Expr, ExprKind, ItemKind};
@@ -75,6 +75,7 @@ pub fn model(file: &ast::File, diags: &mut Diagnostics) -> Model {
     c.check_params();
     c.create_symbols();
     c.check_intervals();
+    c.check_operating();
     c.check_lets();
     c.check_dynamics();
     c.check_outputs();
@@ -121,6 +122,7 @@ impl<'a> Checker<'a> {
             outputs: Vec::new(),
             controllers: Vec::new(),
             mechanics: None,
+            operating: None,
         };
         Checker {
             file,
@@ -335,6 +337,85 @@ impl<'a> Checker<'a> {
             }
             let list = if is_state { &mut self.model.states } else { &mut self.model.inputs };
             list[i].range = Some((l, h));
+        }
+    }
+
+    // error: the operating point names `V`, which is not a state
+    fn check_operating(&mut self) {
+        let file = self.file;
+        let mut declared: Option<Span> = None;
+        for item in &file.items {
+            let ItemKind::Operating(values) = &item.kind else { continue };
+            // error: a model has one operating point
+            if let Some(first) = declared {
+                self.diags.push(
+                    Diagnostic::error("a model has one operating point")
+                        .at(item.span, "a second `operating` line")
+                        .also(first, "the operating point is declared here")
+                        .help("give every state of the point on one line: `operating theta1 = pi/2, theta2 = 0`"),
+                );
+                continue;
+            }
+            declared = Some(item.span);
+            let zero = self.model.exprs.zero();
+            let mut state = vec![zero; self.model.states.len()];
+            let mut given: Vec<Option<Span>> = vec![None; state.len()];
+            for ast::StateValue { state: name, value } in values {
+                let index = match self.defs.get(&name.name) {
+                    Some(def) if def.kind == Kind::State => def.index,
+                    other => {
+                        let label = match other {
+                            Some(def) => {
+                                format!("`{}` is {} {}, not a state", name.name, def.kind.article(), def.kind.word())
+                            }
+                            None => "not a declared state".to_string(),
+                        };
+                        let mut d = Diagnostic::error(format!(
+                            "the operating point names `{}`, which is not a state",
+                            name.name
+                        ))
+                        .at(name.span, label);
+                        if let Some(help) = self.suggestion(&name.name, &[Kind::State]) {
+                            d = d.help(help);
+                        } else if other.is_some_and(|def| def.kind == Kind::Input) {
+                            d = d.help("the operating point names states only; the input that holds it, u0 with f(x0) + g(x0) u0 = 0, is computed");
+                        } else if other.is_some_and(|def| def.kind == Kind::Param) {
+                            d = d.help("the operating point names states only; a parameter keeps its `param` value (or `--param`'s)");
+                        } else {
+                            d = d.help("an operating point gives values to states: `operating theta1 = pi/2`");
+                        }
+                        self.diags.push(d);
+                        continue;
+                    }
+                };
+                // error: `theta1` is given twice in the operating point
+                if let Some(first) = given[index] {
+                    self.diags.push(
+                        Diagnostic::error(format!("`{}` is given twice in the operating point", name.name))
+                            .at(name.span, "given again here")
+                            .also(first, "first given here"),
+                    );
+                    continue;
+                }
+                given[index] = Some(name.span);
+                // error: an operating point cannot use the state `theta2`
+                let e = self.lower(
+                    value,
+                    &[Kind::Const, Kind::Param],
+                    "an operating point",
+                    "an operating point's values are numbers, or expressions of constants and parameters",
+                );
+                let v = self.model.exprs.eval_at(e, &self.default_values());
+                if !v.is_finite() {
+                    self.diags.push(
+                        Diagnostic::error(format!("the operating value of `{}` is not a finite number", name.name))
+                            .at(value.span, format!("this is `{}`", self.model.exprs.print(e))),
+                    );
+                    continue;
+                }
+                state[index] = e;
+            }
+            self.model.operating = Some(OperatingPoint { state, span: item.span });
         }
     }
 

@@ -130,6 +130,16 @@ pub enum ItemKind {
         keyword: Ident,
         entries: Vec<LagrangianEntry>,
     },
+    /// `operating theta1 = pi/2, theta2 = 0`: the state the zero-dynamics check
+    /// linearizes at (states not named are 0).
+    Operating(Vec<StateValue>),
+}
+
+/// `theta1 = pi/2` in an `operating` line; the name may be a rate (`theta1' = 0`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StateValue {
+    pub state: Ident,
+    pub value: Expr,
 }
 
 /// One line of a `lagrangian` block.

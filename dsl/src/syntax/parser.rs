@@ -40,6 +40,8 @@ pub const KEYWORDS: &[&str] = &[
     "lagrangian",
     "force",
     "disturbance",
+    // The operating point of the zero-dynamics check.
+    "operating",
 ];
 
 /// How deeply parentheses and operators may nest before the parser gives up on an
@@ -181,6 +183,10 @@ impl<'a> Parser<'a> {
                 Ok(ItemKind::Coords(self.declarations("coordinate")?))
             }
             "lagrangian" => self.lagrangian(),
+            "operating" => {
+                self.bump();
+                Ok(ItemKind::Operating(self.state_values()?))
+            }
             word if is_vector_name(word) && self.peek_at(1).kind == TokenKind::Equals => {
                 let name = self.ident("a vector name")?;
                 self.bump(); // `=`
@@ -233,6 +239,32 @@ impl<'a> Parser<'a> {
             decls.push(Decl { name, range });
             if self.peek().kind != TokenKind::Comma {
                 return Ok(decls);
+            }
+            self.bump();
+        }
+    }
+
+    /// `NAME'? "=" expr ("," NAME'? "=" expr)*`, the values of an `operating` line.
+    fn state_values(&mut self) -> Parsed<Vec<StateValue>> {
+        let mut values = Vec::new();
+        loop {
+            let mut state = self.ident("a state's name")?;
+            if self.peek().kind == TokenKind::Prime {
+                let prime = self.bump_token();
+                state = Ident { name: format!("{}'", state.name), span: state.span.to(prime.span) };
+            }
+            self.expect(
+                TokenKind::Equals,
+                "`=`",
+                &format!("the operating point is written `operating {} = value, ...`", state.name),
+            )?;
+            let value = self.expr();
+            if self.item_failed {
+                return Err(());
+            }
+            values.push(StateValue { state, value });
+            if self.peek().kind != TokenKind::Comma {
+                return Ok(values);
             }
             self.bump();
         }
@@ -773,9 +805,10 @@ const ITEM_KEYWORDS: &[&str] = &[
     "controller",
     "coords",
     "lagrangian",
+    "operating",
 ];
 
-const ITEM_HELP: &str = "items are `model`, `param`, `const`, `state`, `input`, `disturbance`, `let`, `der(...) =`, `f = [...]`, `g = [...]`, `coords`, `lagrangian { ... }`, `output` and `controller`";
+const ITEM_HELP: &str = "items are `model`, `param`, `const`, `state`, `input`, `disturbance`, `let`, `der(...) =`, `f = [...]`, `g = [...]`, `coords`, `lagrangian { ... }`, `output`, `operating` and `controller`";
 
 /// `first` alone, or the flat chain of `first` and `rest` (a sum or a product).
 fn chain(first: Expr, rest: Vec<(bool, Expr)>, kind: fn(Vec<(bool, Expr)>) -> ExprKind) -> Expr {
@@ -868,6 +901,18 @@ mod tests {
             assert!(matches!(entries[0], LagrangianEntry::Lagrangian { .. }));
             assert!(matches!(entries[1], LagrangianEntry::Force { .. }));
         }
+    }
+
+    #[test]
+    fn operating_lines_name_states_and_rates() {
+        let (file, diags) = parse_file("operating theta1 = pi/2, theta1' = -k*2, z = 0\n");
+        assert!(diags.is_empty(), "{diags:?}");
+        let ItemKind::Operating(values) = &file.items[0].kind else { panic!("{:?}", file.items) };
+        let names: Vec<&str> = values.iter().map(|v| v.state.name.as_str()).collect();
+        assert_eq!(names, ["theta1", "theta1'", "z"]);
+        assert_eq!(values[1].state.span, Span::new(25, 32));
+        let (_, diags) = parse_file("operating\noperating x 1\nlet operating = 1\n");
+        assert_eq!(diags.len(), 3, "{diags:?}");
     }
 
     #[test]
