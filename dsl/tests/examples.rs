@@ -92,7 +92,7 @@ fn lie_derivatives_match_central_differences() {
                         rng.uniform(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo))
                     })
                     .collect();
-                let mut check = |what: String, phi: ExprId, field: &[ExprId], derived: ExprId| {
+                let check = |what: String, phi: ExprId, field: &[ExprId], derived: ExprId| {
                     let (numeric, scale) = numeric_lie_derivative(model, phi, field, &x, 4e-5);
                     let (finer, _) = numeric_lie_derivative(model, phi, field, &x, 2e-5);
                     let exact = eval_at(model, derived, &x);
