@@ -251,7 +251,7 @@ pub fn linearized(
 }
 
 /// `-1`, `0.25`, `1.2346e-7`: four significant digits, trailing zeros dropped.
-fn short(v: f64) -> String {
+pub(crate) fn short(v: f64) -> String {
     if v == 0.0 {
         return "0".into();
     }

@@ -138,3 +138,20 @@ fn a_rate_can_be_named() {
     let (lambda, _) = eigenvalue(&zero);
     assert!((lambda - -1.0).abs() < 1e-9, "{lambda}");
 }
+
+#[test]
+fn a_point_outside_a_declared_range_is_a_warning_at_the_value() {
+    let text = model("operating x1 = pi").replace("state x1, x2, z", "state x1 in [-1, 1], x2, z");
+    let file = SourceFile::new("link.lie", text);
+    let a = liectl_dsl::analyze(&file, &Options::default())
+        .unwrap_or_else(|d| panic!("{}", liectl_dsl::diag::render_plain(&file, d.iter())));
+    let rendered = liectl_dsl::diag::render_plain(&file, a.diagnostics.iter());
+    assert!(rendered.contains("warning: the operating value of `x1` is outside its declared range"), "{rendered}");
+    assert!(rendered.contains("link.lie:10:16"), "{rendered}");
+    assert!(rendered.contains("this is 3.1416"), "{rendered}");
+    assert!(rendered.contains("`x1` is declared in [-1, 1]"), "{rendered}");
+    // The check still runs at the declared point: +0.5, unstable, as without the range.
+    let (value, stability) = eigenvalue(a.analysis.zero_dynamics.as_ref().expect("zero dynamics"));
+    assert!((value - 0.5).abs() < 1e-9, "{value}");
+    assert_eq!(stability, Stability::Unstable);
+}

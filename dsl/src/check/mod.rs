@@ -413,6 +413,18 @@ impl<'a> Checker<'a> {
                     );
                     continue;
                 }
+                // warning: the operating value of `theta1` is outside its declared range
+                if let Some((lo, hi)) = self.model.states[index].range.filter(|&(lo, hi)| !(lo..=hi).contains(&v)) {
+                    self.diags.push(
+                        Diagnostic::warning(format!(
+                            "the operating value of `{}` is outside its declared range",
+                            name.name
+                        ))
+                        .at(value.span, format!("this is {}", crate::zero_dynamics::short(v)))
+                        .also(self.model.states[index].span, format!("`{}` is declared in [{lo}, {hi}]", name.name))
+                        .help("the zero dynamics are checked at the declared point all the same; move it into the range, or widen the range"),
+                    );
+                }
                 state[index] = e;
             }
             self.model.operating = Some(OperatingPoint { state, span: item.span });
