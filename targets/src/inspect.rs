@@ -85,6 +85,8 @@ pub struct EulerLagrange {
     /// The generalized force on each coordinate.
     pub forces: Vec<String>,
     pub mass_matrix: Vec<Vec<String>>,
+    /// The coordinates of each diagonal block M splits into, each block solved on its own.
+    pub blocks: Vec<Vec<String>>,
     pub determinant: String,
     /// `M(q) q'' = b`, one equation per coordinate: (left, right).
     pub equations: Vec<(String, String)>,
@@ -111,6 +113,7 @@ pub fn explain(analyzed: &Analyzed) -> Explain {
         lagrangian: ex.print(m.lagrangian),
         forces: m.forces.iter().map(|&e| ex.print(e)).collect(),
         mass_matrix: m.mass_matrix.iter().map(|row| row.iter().map(|&e| ex.print(e)).collect()).collect(),
+        blocks: m.blocks.iter().map(|b| b.coordinates.iter().map(|&i| m.coordinates[i].clone()).collect()).collect(),
         determinant: ex.print(m.determinant),
         equations: m.lhs.iter().zip(&m.rhs).map(|(&l, &r)| (ex.print(l), ex.print(r))).collect(),
         accelerations: m.accelerations.iter().map(|&e| ex.print(e)).collect(),
@@ -141,7 +144,17 @@ fn render_explain(out: &mut String, analyzed: &Analyzed, explain: &Explain) {
         for (lhs, rhs) in &el.equations {
             let _ = writeln!(out, "    {lhs} = {rhs}");
         }
-        let _ = writeln!(out, "  solved for the accelerations, q'' = adj(M) b / det M:");
+        if el.blocks.len() > 1 {
+            let blocks: Vec<String> = el.blocks.iter().map(|b| format!("({})", b.join(", "))).collect();
+            let _ = writeln!(
+                out,
+                "  M is block-diagonal, {} blocks: {}; each solved on its own, q''_B = adj(M_B) b_B / det M_B:",
+                blocks.len(),
+                blocks.join(", ")
+            );
+        } else {
+            let _ = writeln!(out, "  solved for the accelerations, q'' = adj(M) b / det M:");
+        }
         for (q, a) in el.coordinates.iter().zip(&el.accelerations) {
             let _ = writeln!(out, "    {q}'' = {a}");
         }

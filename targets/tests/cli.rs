@@ -124,6 +124,25 @@ fn inspect_prints_the_declared_operating_point() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `--explain` on a Lagrangian model with a block-diagonal mass matrix names the blocks it
+/// solved one by one (the two-link arm: the links' D(q2), then each rotor's J_i), and
+/// on one with a full mass matrix the one adjugate solve.
+#[test]
+fn explain_names_the_mass_matrix_blocks() {
+    let out = liectl(&["inspect", example("two_link_flexible_arm_el.lie").to_str().unwrap(), "--explain"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("M is block-diagonal, 3 blocks: (q1, q2), (th1), (th2)"), "{text}");
+    for q in ["q1''", "q2''", "th1''", "th2''"] {
+        assert!(text.contains(&format!("    {q} = ")), "{q} in {text}");
+    }
+    let path = example("flexible_joint_el.lie");
+    let v = json(&["inspect", path.to_str().unwrap(), "--explain", "--json"]);
+    assert_eq!(v["explain"]["lagrangian"]["blocks"], serde_json::json!([["theta1", "theta2"]]), "{v}");
+    let out = liectl(&["inspect", path.to_str().unwrap(), "--explain"]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("solved for the accelerations, q'' = adj(M) b / det M:"));
+}
+
 #[test]
 fn a_bad_command_line_exits_2() {
     let path = example("flexible_joint.lie");
