@@ -27,11 +27,18 @@ pub struct Inverse<T, const M: usize> {
 /// A^-1 with its reciprocal condition number: [`closed_form`] up to 3x3, else
 /// [`lu_inverse`]. `None` when A is exactly singular or anything is not finite.
 ///
-/// A is first scaled by its largest entry's magnitude s, so that the determinant of a
-/// well-conditioned matrix of large or small entries neither overflows nor underflows
-/// (f32 entries of 1e13 would overflow a 3x3 determinant): A^-1 = (A/s)^-1 / s, and rcond
-/// does not change with the scale.
+/// Up to 3x3, A as it is first ([`unscaled`]: the common case, no pass to scale). Where
+/// that cannot be trusted (its determinant not a normal number, its norms overflowing),
+/// and always beyond 3x3, A is first scaled by its largest entry's magnitude s, so that
+/// the determinant of a well-conditioned matrix of large or small entries neither
+/// overflows nor underflows (f32 entries of 1e13 would overflow a 3x3 determinant):
+/// A^-1 = (A/s)^-1 / s, and rcond does not change with the scale.
 pub fn invert<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<Inverse<T, M>> {
+    if M <= 3 {
+        if let Some(inverse) = unscaled(a) {
+            return Some(inverse);
+        }
+    }
     let mut scale = T::ZERO;
     for &v in a.iter().flatten() {
         if !v.is_finite() {
@@ -65,6 +72,39 @@ pub fn invert<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<Inverse<T, M>>
 /// assert_eq!(inv, [[1.0, -1.0], [-1.0, 2.0]]);
 /// ```
 pub fn closed_form<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<[[T; M]; M]> {
+    let cofactor = cofactors(a)?;
+    let det = determinant(a, &cofactor);
+    if det == T::ZERO || !det.is_finite() {
+        return None;
+    }
+    Some(adjugate_over(&cofactor, det))
+}
+
+/// The common case of [`invert`] for M <= 3, on A unscaled: A^-1 = adj(A) / det A and
+/// rcond = |det A| / (‖A‖₁ ‖adj A‖₁), as ‖A^-1‖₁ = ‖adj A‖₁ / |det A| (and ‖adj A‖₁, the
+/// largest column sum of the transposed cofactors, is their largest row sum). `None`,
+/// so that `invert` scales A first, unless det A is a normal number and the norms'
+/// product finite: products of huge entries overflow, of tiny ones lose their digits.
+fn unscaled<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<Inverse<T, M>> {
+    let cofactor = cofactors(a)?;
+    let det = determinant(a, &cofactor);
+    // NaN fails the comparison too.
+    if !(det.abs() >= T::MIN_POSITIVE && det.is_finite()) {
+        return None;
+    }
+    let norms = norm1(a) * norm_inf(&cofactor);
+    if !norms.is_finite() {
+        return None;
+    }
+    let inverse = adjugate_over(&cofactor, det);
+    if !inverse.iter().flatten().all(|v| v.is_finite()) {
+        return None;
+    }
+    Some(Inverse { inverse, rcond: det.abs() / norms })
+}
+
+/// The signed cofactors C_ij of A for M = 1, 2, 3 (`None` beyond).
+fn cofactors<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<[[T; M]; M]> {
     let mut cofactor = [[T::ZERO; M]; M];
     match M {
         1 => cofactor[0][0] = T::ONE,
@@ -85,13 +125,20 @@ pub fn closed_form<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<[[T; M]; 
         }
         _ => return None,
     }
-    let mut det = T::ZERO;
-    for j in 0..M {
+    Some(cofactor)
+}
+
+/// det A = sum_j a[0][j] C_0j, the expansion along the first row.
+fn determinant<T: Real, const M: usize>(a: &[[T; M]; M], cofactor: &[[T; M]; M]) -> T {
+    let mut det = a[0][0] * cofactor[0][0];
+    for j in 1..M {
         det += a[0][j] * cofactor[0][j];
     }
-    if det == T::ZERO || !det.is_finite() {
-        return None;
-    }
+    det
+}
+
+/// (A^-1)_ji = C_ij / det, divided once.
+fn adjugate_over<T: Real, const M: usize>(cofactor: &[[T; M]; M], det: T) -> [[T; M]; M] {
     let inv_det = T::ONE / det;
     let mut inverse = [[T::ZERO; M]; M];
     for (i, row) in cofactor.iter().enumerate() {
@@ -99,7 +146,7 @@ pub fn closed_form<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<[[T; M]; 
             inverse[j][i] = c * inv_det;
         }
     }
-    Some(inverse)
+    inverse
 }
 
 /// A^-1 by Doolittle LU with partial pivoting (PA = LU, L unit lower triangular), then
@@ -172,6 +219,19 @@ pub fn norm1<T: Real, const M: usize>(a: &[[T; M]; M]) -> T {
         let mut sum = T::ZERO;
         for row in a {
             sum += row[j].abs();
+        }
+        largest = largest.max(sum);
+    }
+    largest
+}
+
+/// ‖A‖∞: the largest row sum of magnitudes.
+pub fn norm_inf<T: Real, const M: usize>(a: &[[T; M]; M]) -> T {
+    let mut largest = T::ZERO;
+    for row in a {
+        let mut sum = T::ZERO;
+        for &v in row {
+            sum += v.abs();
         }
         largest = largest.max(sum);
     }
@@ -302,6 +362,43 @@ mod tests {
         assert_eq!((big.inverse[0][0], big.inverse[1][1], big.rcond), (1e-200, 0.5e-200, 0.5));
         let small = invert(&[[1e-30f32, 0.0, 0.0], [0.0, 1e-30, 0.0], [0.0, 0.0, 1e-30]]).unwrap();
         assert!((small.inverse[2][2] / 1e30 - 1.0).abs() < 1e-6 && small.rcond == 1.0);
+    }
+
+    /// The scaled path of [`invert`], by hand: A/s inverted in closed form, then / s.
+    fn scaled_reference<const M: usize>(a: &[[f64; M]; M]) -> ([[f64; M]; M], f64) {
+        let s = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        let scaled = a.map(|row| row.map(|v| v / s));
+        let inverse = closed_form(&scaled).unwrap();
+        (inverse.map(|row| row.map(|v| v / s)), 1.0 / (norm1(&scaled) * norm1(&inverse)))
+    }
+
+    fn unscaled_agrees<const M: usize>(rng: &mut Rng) {
+        for _ in 0..500 {
+            let a: [[f64; M]; M] = rng.matrix();
+            let fast = unscaled(&a).expect("random entries in [-1, 1) need no scaling");
+            assert_eq!(invert(&a), Some(fast));
+            let (inverse, rcond) = scaled_reference(&a);
+            for i in 0..M {
+                for j in 0..M {
+                    let tolerance = 1e-13 / rcond * norm1(&inverse);
+                    assert!((fast.inverse[i][j] - inverse[i][j]).abs() <= tolerance, "{a:?}");
+                }
+            }
+            assert!((fast.rcond / rcond - 1.0).abs() <= 1e-13 / rcond, "{a:?}: {} against {rcond}", fast.rcond);
+        }
+    }
+
+    #[test]
+    fn the_unscaled_closed_form_agrees_with_the_scaled_one() {
+        let mut rng = Rng(0x5ca1ed);
+        unscaled_agrees::<1>(&mut rng);
+        unscaled_agrees::<2>(&mut rng);
+        unscaled_agrees::<3>(&mut rng);
+        // Where products overflow or lose digits, `invert` scales first.
+        assert_eq!(unscaled(&[[1e200, 0.0], [0.0, 2e200]]), None);
+        assert_eq!(unscaled(&[[1e-160, 0.0], [0.0, 1e-160]]), None);
+        let tiny = invert(&[[1e-160, 0.0], [0.0, 1e-160]]).unwrap();
+        assert!((tiny.inverse[0][0] / 1e160 - 1.0).abs() < 1e-15 && (tiny.rcond - 1.0).abs() < 1e-15, "{tiny:?}");
     }
 
     #[test]

@@ -45,6 +45,8 @@ pub trait Real:
     const ONE: Self;
     /// Machine epsilon: the gap between `1` and the next larger value.
     const EPSILON: Self;
+    /// The smallest positive normal number (below it, precision is lost).
+    const MIN_POSITIVE: Self;
     /// Positive infinity (an open bound).
     const INFINITY: Self;
     /// Not a number (a result that must be seen, never a default).
@@ -146,6 +148,7 @@ macro_rules! impl_real {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
             const EPSILON: Self = <$t>::EPSILON;
+            const MIN_POSITIVE: Self = <$t>::MIN_POSITIVE;
             const INFINITY: Self = <$t>::INFINITY;
             const NAN: Self = <$t>::NAN;
 

@@ -529,7 +529,7 @@ mod explain_tests {
             "  M(q)  = [ J ]",
             "  det M = J",
             "    J*q'' = tau - MgL*sin(q)",
-            "    q'' = -MgL*sin(q)/J + tau/J",
+            "    q'' = (tau - MgL*sin(q))/J",
             "  der(q)  = q'",
             "  der(q') = -MgL*sin(q)/J + (1/J)*tau",
         ] {
