@@ -1,11 +1,11 @@
 //! The file `liectl emit` writes compiles with only `liectl-runtime` (it is included here
 //! from the build script's output) and behaves exactly as the `model!` expansion.
 
+// The test uses one controller of the whole emitted module.
+#[allow(dead_code)]
 mod emitted {
     include!(concat!(env!("OUT_DIR"), "/flexible_joint_emitted.rs"));
 }
-
-use liectl_runtime::Controller;
 
 #[test]
 fn emitted_code_matches_the_macro() {

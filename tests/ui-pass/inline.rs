@@ -11,7 +11,6 @@ liectl_runtime::model! {
 }
 
 fn main() {
-    use liectl_runtime::Controller;
     let mut c = oscillator::C::new(oscillator::Params::<f64>::default());
     let u = c.step(&[0.1, 0.0], &[0.0, 0.0, 0.0], 1e-3);
     // u = (v - L_f^2 h)/L_g L_f h = -9*0.1 + 2*0.1 = -0.7
