@@ -45,7 +45,7 @@ fn max_difference(a: &Trace, b: &Trace) -> f64 {
 
 #[test]
 fn interpreter_and_generated_code_give_the_same_run() {
-    let (compiled, mut sim) = setup();
+    let (compiled, sim) = setup();
     for name in ["fl", "ifl", "sm", "ism", "pid"] {
         let mut interpreted = Interpreted::new(&compiled, name).unwrap();
         let a = sim.run(&mut interpreted);
@@ -59,7 +59,7 @@ fn interpreter_and_generated_code_give_the_same_run() {
 
 #[test]
 fn the_paper_results_hold() {
-    let (compiled, mut sim) = setup();
+    let (compiled, sim) = setup();
     let mut summaries = Vec::new();
     for name in ["fl", "ifl", "sm", "ism", "pid"] {
         let mut c = Interpreted::new(&compiled, name).unwrap();
