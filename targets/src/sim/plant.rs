@@ -117,10 +117,9 @@ impl Plant {
             r
         };
         let out = tape.output_registers();
-        let constant_zero = |g: &ExprId| model.exprs.as_number(*g).is_some_and(|v| v.to_f64() == 0.0);
         let input_terms = (0..n)
             .flat_map(|i| (0..model.g.len()).map(move |j| (i, j)))
-            .filter(|&(i, j)| !constant_zero(&model.g[j][i]))
+            .filter(|&(i, j)| !model.exprs.is_zero(model.g[j][i]))
             .map(|(i, j)| (i, out[n + n * j + i] as usize, j))
             .collect();
         Plant {
