@@ -97,7 +97,10 @@ pub fn lower(model: &mut Model, analysis: &Analysis, controllers: &[Controller])
         .collect();
     let controllers = controllers
         .iter()
-        .map(|c| lower_controller(model, analysis, c, &reference_symbols, &integral_symbols))
+        .map(|c| {
+            let ir = lower_controller(model, analysis, c, &reference_symbols, &integral_symbols);
+            share_reciprocals(model, ir)
+        })
         .collect();
     ModelIr {
         dynamics,
@@ -369,6 +372,20 @@ fn lower_controller(
         }
     };
     ControllerIr { controller: c.clone(), program, finish, gains, labels }
+}
+
+/// `c` with its shared divisors turned into reciprocals ([`Program::with_reciprocals`]),
+/// its labels following their values.
+fn share_reciprocals(model: &Model, mut c: ControllerIr) -> ControllerIr {
+    let params: Vec<SymbolId> = model.params.iter().map(|p| p.symbol).collect();
+    let (program, map) = c.program.with_reciprocals(|s| params.contains(&s));
+    for (o, _) in &mut c.labels {
+        if let Operand::Temp(t) = o {
+            *t = map[*t as usize];
+        }
+    }
+    c.program = program;
+    c
 }
 
 /// `L_f^k h` for the Lie derivatives' operands, and the decoupling row's.

@@ -92,7 +92,9 @@ fn unscaled<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<Inverse<T, M>> {
     if !(det.abs() >= T::MIN_POSITIVE && det.is_finite()) {
         return None;
     }
-    let norms = norm1(a) * norm_inf(&cofactor);
+    // For 2x2 the cofactors are A's entries, moved and signed, so their row sums are A's:
+    // ‖adj A‖₁ = ‖A‖∞, from the magnitudes ‖A‖₁ takes.
+    let norms = norm1(a) * if M == 2 { norm_inf(a) } else { norm_inf(&cofactor) };
     if !norms.is_finite() {
         return None;
     }

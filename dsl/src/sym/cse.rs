@@ -129,6 +129,85 @@ impl Program {
         }
     }
 
+    /// The same values with shared divisors turned into reciprocals: a division costs
+    /// several multiplications (13 to 20 cycles against 3 to 4 on x86-64, 14 against 1 on
+    /// the Cortex-M4F), so `a/d`, `b/d`, `c/d` become `r = 1/d`, `a*r`, `b*r`, `c*r`. Done
+    /// for a divisor that varies when two or more varying divisions share it (one
+    /// operation more per step, the rest as many as before), for one the `invariant`
+    /// symbols alone fix whenever a varying division uses it (its reciprocal is computed
+    /// when they are set, so a step does the same count), and for a constant always (the
+    /// reciprocal is exact at build time, rounded once). Each result is within a rounding
+    /// of the quotient it replaces. Returns the program and where each old instruction's
+    /// value now is (`map[i]`).
+    pub fn with_reciprocals(&self, invariant: impl Fn(SymbolId) -> bool) -> (Program, Vec<u32>) {
+        let fixed = self.invariant_instructions(&invariant);
+        let is_fixed = |o: Operand| match o {
+            Operand::Const(_) => true,
+            Operand::Symbol(s) => invariant(s),
+            Operand::Temp(t) => fixed[t as usize],
+        };
+        // Varying divisions by each non-constant divisor.
+        let mut uses: HashMap<Operand, usize> = HashMap::new();
+        for (i, op) in self.instructions.iter().enumerate() {
+            if let Op::Div(a, d) = *op {
+                if !fixed[i] && !matches!(d, Operand::Const(_)) && a != Operand::Const(Number::ONE) {
+                    *uses.entry(d).or_default() += 1;
+                }
+            }
+        }
+        let chosen = |d: &Operand| uses.get(d).is_some_and(|&n| if is_fixed(*d) { n >= 1 } else { n >= 2 });
+        let mut out = Program::default();
+        let mut map: Vec<u32> = Vec::with_capacity(self.instructions.len());
+        let mut reciprocal: HashMap<Operand, Operand> = HashMap::new();
+        let remap = |map: &[u32], o: Operand| match o {
+            Operand::Temp(t) => Operand::Temp(map[t as usize]),
+            o => o,
+        };
+        let push = |out: &mut Program, op: Op| {
+            out.instructions.push(op);
+            Operand::Temp(out.instructions.len() as u32 - 1)
+        };
+        // Symbols first: their reciprocals come before everything.
+        let mut symbols: Vec<Operand> = uses.keys().copied().filter(|d| matches!(d, Operand::Symbol(_))).collect();
+        symbols.sort_by_key(|d| key(*d));
+        for d in symbols.into_iter().filter(chosen) {
+            let r = push(&mut out, Op::Div(Operand::Const(Number::ONE), d));
+            reciprocal.insert(d, r);
+        }
+        for (i, op) in self.instructions.iter().enumerate() {
+            if let Op::Div(Operand::Const(one), d) = *op {
+                if let Some(&Operand::Temp(r)) = reciprocal.get(&d).filter(|_| one == Number::ONE) {
+                    map.push(r);
+                    continue;
+                }
+            }
+            let op = match *op {
+                Op::Div(a, Operand::Const(c)) if !c.is_zero() => Op::Mul(remap(&map, a), Operand::Const(c.recip())),
+                Op::Div(a, d) if reciprocal.contains_key(&d) && a != Operand::Const(Number::ONE) => {
+                    Op::Mul(remap(&map, a), reciprocal[&d])
+                }
+                Op::Add(a, b) => Op::Add(remap(&map, a), remap(&map, b)),
+                Op::Sub(a, b) => Op::Sub(remap(&map, a), remap(&map, b)),
+                Op::Mul(a, b) => Op::Mul(remap(&map, a), remap(&map, b)),
+                Op::Div(a, b) => Op::Div(remap(&map, a), remap(&map, b)),
+                Op::Powf(a, b) => Op::Powf(remap(&map, a), remap(&map, b)),
+                Op::Neg(a) => Op::Neg(remap(&map, a)),
+                Op::Sqrt(a) => Op::Sqrt(remap(&map, a)),
+                Op::Call(f, a) => Op::Call(f, remap(&map, a)),
+            };
+            let Operand::Temp(new) = push(&mut out, op) else { unreachable!() };
+            map.push(new);
+            let old = Operand::Temp(i as u32);
+            if chosen(&old) {
+                // A later `1/d` of the program's own is this one.
+                let r = push(&mut out, Op::Div(Operand::Const(Number::ONE), Operand::Temp(new)));
+                reciprocal.insert(old, r);
+            }
+        }
+        out.outputs = self.outputs.iter().map(|&o| remap(&map, o)).collect();
+        (out, map)
+    }
+
     /// Evaluates the program into a new vector of outputs.
     pub fn eval(&self, symbols: &[f64]) -> Vec<f64> {
         let mut outputs = vec![0.0; self.outputs.len()];

@@ -209,3 +209,37 @@ fn programs_share_subexpressions_and_evaluate_like_the_tree() {
     assert_eq!(counts.call, 2);
     assert_eq!(counts.mul, 4, "{:?}", program.instructions);
 }
+
+#[test]
+fn shared_divisors_become_reciprocals() {
+    let mut ex = arena();
+    // x, y, z vary; a, b are parameters. Divisors: x + y (varying, three quotients),
+    // z (varying, one), a*b (fixed, one varying quotient), and 1/(x + y) already there.
+    let roots: Vec<ExprId> = ["sin(x)/(x + y)", "cos(y)/(x + y)", "z^2/(x + y)", "1/(x + y)", "y/z", "x/(a*b)", "a/b"]
+        .iter()
+        .map(|text| parse(&mut ex, text))
+        .collect();
+    let program = ex.program(&roots);
+    let invariant = |s: SymbolId| s.0 >= 3;
+    let (shared, map) = program.with_reciprocals(invariant);
+    assert_eq!(map.len(), program.instructions.len());
+    // The same values, to a rounding or two.
+    for point in [[0.3, -1.2, 0.9, 2.5, 0.7], [1.7, 0.4, -3.0, -0.2, 5.0]] {
+        let (before, after) = (program.eval(&point), shared.eval(&point));
+        for (i, (p, q)) in before.iter().zip(&after).enumerate() {
+            assert!((p - q).abs() <= 4.0 * f64::EPSILON * p.abs(), "output {i}: {p} against {q}");
+        }
+    }
+    let divisions = |p: &Program, fixed: bool| {
+        let invariant_ops = p.invariant_instructions(invariant);
+        p.instructions.iter().zip(&invariant_ops).filter(|(op, f)| matches!(op, Op::Div(..)) && **f == fixed).count()
+    };
+    // Varying: 1/(x + y) (it was there) and y/z (z divides once) are left; fixed: a/b
+    // (already fixed) and 1/(a*b).
+    assert_eq!(divisions(&program, false), 6, "{:?}", program.instructions);
+    assert_eq!(divisions(&shared, false), 2, "{:?}", shared.instructions);
+    assert_eq!(divisions(&shared, true), 2, "{:?}", shared.instructions);
+    // No operation per step more: 1/(x + y) was computed anyway.
+    assert_eq!(shared.varying_operation_count(invariant), program.varying_operation_count(invariant));
+    assert_eq!(shared.operation_count(), program.operation_count() + 1);
+}
