@@ -78,8 +78,8 @@ fn zero_dynamics_of_the_collocated_arm_are_an_undamped_pendulum() {
     // -(ks + m g0 l/2)/Ja theta2, eigenvalues ±i sqrt((ks + m g0 l/2)/Ja).
     let text = std::fs::read_to_string(common::examples_dir().join("flexible_joint_collocated.lie")).unwrap();
     let (values, stability) = zero_dynamics(&text);
-    let (ks, m, g0, l, ja) = (4.0, 0.1633, 9.81, 0.5, 0.0136);
-    let w = ((ks + m * g0 * l / 2.0) / ja as f64).sqrt();
+    let (ks, m, g0, l, ja) = (4.0, 0.1633, 9.81, 0.5, 0.0136f64);
+    let w = ((ks + m * g0 * l / 2.0) / ja).sqrt();
     assert_eq!(values.len(), 2);
     for (&(re, im), expected) in values.iter().zip([w, -w]) {
         assert!(re.abs() < 1e-9 && (im - expected).abs() < 1e-9 * w, "{values:?}, expected ±{w}i");

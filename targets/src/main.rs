@@ -303,7 +303,7 @@ fn intervals(text: &str) -> Result<Vec<(String, f64, f64)>, String> {
 }
 
 fn inspect_command(
-    path: &PathBuf,
+    path: &Path,
     json: bool,
     at: Option<String>,
     param: Option<String>,

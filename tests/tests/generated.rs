@@ -155,8 +155,7 @@ fn faults_give_the_safe_output_and_a_flag() {
     assert_eq!(u, [0.0]);
     assert!(c.status().contains(liectl_runtime::Status::NON_FINITE));
     // ks = 0 makes L_g L_f^3 h = ks*N*kt/(Ja*Jb*Rm) vanish: singular, safe, flagged.
-    let mut p = fj::Params::<f64>::default();
-    p.ks = 0.0;
+    let p = fj::Params::<f64> { ks: 0.0, ..Default::default() };
     let mut c = fj::Ism::new(p);
     let u = c.step(&[0.1, 0.0, 0.0, 0.0], &[0.0; 5], 1e-3);
     assert_eq!(u, [0.0]);

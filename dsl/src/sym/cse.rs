@@ -483,7 +483,7 @@ impl Lowering<'_> {
     fn shared_coefficient(&self, t: &Term) -> Option<Number> {
         let c = t.coefficient.abs();
         let fixed_factor = t.factors.iter().any(|&f| self.is_fixed(f));
-        (!(c.is_one() && c.is_exact()) && !fixed_factor).then_some(c)
+        (!(fixed_factor || c.is_one() && c.is_exact())).then_some(c)
     }
 
     fn lower_product(&mut self, factors: &[ExprId], abs: bool) -> Operand {

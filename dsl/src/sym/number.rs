@@ -46,6 +46,9 @@ fn gcd(mut a: i128, mut b: i128) -> i128 {
     a
 }
 
+// `add`, `mul`, ... are named methods, not operator traits: each is exact arithmetic that
+// may fall back to a float, and the names keep that visible where the symbolic code uses it.
+#[allow(clippy::should_implement_trait)]
 impl Number {
     pub const ZERO: Number = Number::Rational(0, 1);
     pub const ONE: Number = Number::Rational(1, 1);
