@@ -12,8 +12,8 @@
 //!
 //! Invariant: no function here panics, and a NaN is never turned into a
 //! number silently. The one documented exception is [`Real::min`] /
-//! [`Real::max`], which follow IEEE 754 `minNum`/`maxNum` (the `libm::fmin`
-//! rule: a NaN operand is ignored, the other one is returned). [`Real::clamp`]
+//! [`Real::max`], which follow IEEE 754 `minNum`/`maxNum` (`core`'s `f64::min`
+//! rule, `libm::fmin`'s too: a NaN operand is ignored, the other one is returned). [`Real::clamp`]
 //! returns NaN for a NaN input, so a caller can detect it and set
 //! [`crate::Status::NON_FINITE`].
 
@@ -143,7 +143,7 @@ pub use single::REDUCTION_LIMIT as F32_REDUCTION_LIMIT;
 macro_rules! impl_real {
     ($t:ty, $sin:path, $cos:path, $sin_cos:path, $tan:ident, $exp:ident, $expm1:ident, $ln:ident,
      $sqrt:path, $sinh:ident, $cosh:ident, $tanh:ident, $atan:ident, $fabs:ident,
-     $pow:ident, $copysign:ident, $fmin:ident, $fmax:ident) => {
+     $pow:ident, $copysign:ident) => {
         impl Real for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -236,11 +236,12 @@ macro_rules! impl_real {
             }
             #[inline]
             fn min(self, other: Self) -> Self {
-                libm::$fmin(self, other)
+                // `core`'s, inline (`libm::fmin` is a call): the same minNum rule.
+                <$t>::min(self, other)
             }
             #[inline]
             fn max(self, other: Self) -> Self {
-                libm::$fmax(self, other)
+                <$t>::max(self, other)
             }
         }
     };
@@ -264,9 +265,7 @@ impl_real!(
     atanf,
     fabsf,
     powf,
-    copysignf,
-    fminf,
-    fmaxf
+    copysignf
 );
 impl_real!(
     f64,
@@ -284,9 +283,7 @@ impl_real!(
     atan,
     fabs,
     pow,
-    copysign,
-    fmin,
-    fmax
+    copysign
 );
 
 /// Free-function spellings of the [`Real`] methods, for generated code.

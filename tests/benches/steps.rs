@@ -141,3 +141,16 @@ fn two_link_ifl(bencher: divan::Bencher) {
 fn two_link_sta(bencher: divan::Bencher) {
     bench_two_link(bencher, arm::Sta::new(arm::Params::default()));
 }
+
+/// The runtime's half of a two-link step alone: A(x)^-1 with its condition estimate, and
+/// u = A^-1 n (A at `two_link_inputs`'s state, the numerators of the same size as there).
+#[divan::bench]
+fn two_link_solve(bencher: divan::Bencher) {
+    let (x, _) = two_link_inputs();
+    let lie = arm::lie(&arm::Params::<f64>::default(), &x);
+    let a: [[f64; 2]; 2] = lie.decoupling;
+    bencher.bench_local(|| {
+        let inverse = liectl_runtime::decoupling::invert(black_box(&a)).expect("A is regular there");
+        liectl_runtime::decoupling::apply(&inverse.inverse, black_box(&[1500.0, -900.0]))
+    });
+}
