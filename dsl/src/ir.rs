@@ -10,7 +10,7 @@
 
 use crate::lie::Analysis;
 use crate::model::Model;
-use crate::sym::{Builder, ExprId, Number, Op, Operand, Program, SymbolId};
+use crate::sym::{Builder, ExprId, Exprs, Node, Number, Op, Operand, Program, SymbolId};
 use crate::synth::{Controller, Law};
 
 /// The programs of a whole model.
@@ -260,6 +260,16 @@ fn lower_controller(
             let merged = {
                 let ex = &mut model.exprs;
                 let roots: Vec<ExprId> = expanded.iter().map(|&e| ex.factor(e)).collect();
+                let varying = varying_symbols(model);
+                let roots: Vec<ExprId> = roots
+                    .iter()
+                    .zip(&expanded)
+                    .map(|(&factored, &e)| {
+                        let mut candidates = vec![factored];
+                        candidates.extend(in_shared_sums(&mut model.exprs, e, factored));
+                        crate::lie::cheapest(&model.exprs, &candidates, &varying, &[])
+                    })
+                    .collect();
                 let mut b = Builder::with_fixed(&model.exprs, varying_symbols(model));
                 let (mut numerators, mut rows, mut e0s, mut labels) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
                 for (ch, &root) in channels.iter().zip(&roots) {
@@ -372,6 +382,49 @@ fn lower_controller(
         }
     };
     ControllerIr { controller: c.clone(), program, finish, gains, labels }
+}
+
+/// `e` (an expanded sum) written in the sums of two symbols that its factored form
+/// computes anyway (`omega1 + omega2` squared, `theta1 + theta2` under a sine): for each
+/// such `x + y`, `x` replaced by `s - y` with `s` a stand-in symbol, expanded, factored
+/// trying every tie ([`Exprs::factor_searching`]), and `s` put back. In the paper's law
+/// `b omega1 + c omega2 + d cos(y) (omega1 + omega2)` becomes
+/// `(omega1 + omega2) (b + d cos(y)) + (c - b) omega2`: the sum shared, one product fewer.
+fn in_shared_sums(ex: &mut Exprs, e: ExprId, factored: ExprId) -> Vec<ExprId> {
+    let mut sums: Vec<(SymbolId, SymbolId, ExprId)> = Vec::new();
+    let mut stack = vec![factored];
+    let mut seen = std::collections::HashSet::new();
+    while let Some(n) = stack.pop() {
+        if !seen.insert(n) {
+            continue;
+        }
+        match ex.node(n).clone() {
+            Node::Add(terms) => {
+                if let [a, b] = terms[..] {
+                    if let (Node::Sym(x), Node::Sym(y)) = (ex.node(a).clone(), ex.node(b).clone()) {
+                        sums.push((x, y, n));
+                    }
+                }
+                stack.extend(terms.iter().copied());
+            }
+            Node::Mul(factors) => stack.extend(factors.iter().copied()),
+            Node::Pow(b, x) => stack.extend([b, x]),
+            Node::Call(_, a) => stack.push(a),
+            Node::Num(_) | Node::Pi | Node::Sym(_) => {}
+        }
+    }
+    let stand_in = ex.symbol("$sum");
+    let s = ex.sym(stand_in);
+    let mut out = Vec::new();
+    for (x, y, sum) in sums {
+        let y_e = ex.sym(y);
+        let x_is = ex.sub(s, y_e);
+        let rewritten = ex.substitute(e, &std::collections::HashMap::from([(x, x_is)]));
+        let rewritten = ex.expand(rewritten);
+        let factored = ex.factor_searching(rewritten);
+        out.push(ex.substitute(factored, &std::collections::HashMap::from([(stand_in, sum)])));
+    }
+    out
 }
 
 /// `c` with its shared divisors turned into reciprocals ([`Program::with_reciprocals`]),

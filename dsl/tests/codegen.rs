@@ -42,3 +42,35 @@ fn mimo_model_code() {
     assert!(code.contains("finish_fl_mimo") && code.contains("finish_sta_mimo"));
     insta::assert_snapshot!("two_masses_f64", code);
 }
+
+/// Operations per step after CSE of the paper's five laws (what `liectl emit` prints and
+/// `docs/performance.md` reports): with runtime-tunable `param`s (per step, and once when
+/// they are set) and with every parameter a `const` (folded). The comparison is
+/// the FL law: SymPy, SymForce and CasADi at 30, 32 and 29 folded, 55, 49 and 52 with
+/// symbolic parameters.
+#[test]
+fn paper_laws_operation_counts() {
+    let counts = |text: String| -> Vec<(String, usize, usize)> {
+        let file = liectl_dsl::source::SourceFile::new("flexible_joint.lie", text);
+        let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
+        let params: Vec<_> = compiled.analyzed.model.params.iter().map(|p| p.symbol).collect();
+        compiled
+            .ir
+            .controllers
+            .iter()
+            .map(|c| {
+                let step = c.program.varying_operation_count(|s| params.contains(&s));
+                (c.controller.name.clone(), step, c.program.operation_count() - step)
+            })
+            .collect()
+    };
+    let text = common::load(&common::examples_dir().join("flexible_joint.lie")).text;
+    let expect =
+        |rows: &[(&str, usize, usize)]| rows.iter().map(|&(n, a, b)| (n.to_string(), a, b)).collect::<Vec<_>>();
+    assert_eq!(
+        counts(text.clone()),
+        expect(&[("fl", 39, 18), ("ifl", 41, 18), ("sm", 23, 9), ("ism", 25, 9), ("pid", 6, 0)])
+    );
+    let folded: String = text.lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect();
+    assert_eq!(counts(folded), expect(&[("fl", 30, 0), ("ifl", 33, 0), ("sm", 23, 0), ("ism", 25, 0), ("pid", 6, 0)]));
+}

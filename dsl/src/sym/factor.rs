@@ -14,34 +14,50 @@ use super::expr::{ExprId, Exprs, Node};
 use super::number::Number;
 use std::collections::HashMap;
 
+/// Sums of at most this many terms try every factor tied for the most terms, and keep the
+/// cheapest result; larger ones take the first (the search is exponential in the depth).
+const SEARCH_TERMS: usize = 24;
+/// How deep in a sum's factoring the search goes.
+const SEARCH_DEPTH: usize = 3;
+
 impl Exprs {
     /// `e` with common factors pulled out of every sum in it.
     pub fn factor(&mut self, e: ExprId) -> ExprId {
         let mut memo = HashMap::new();
-        self.factor_memo(e, &mut memo)
+        self.factor_memo(e, &mut memo, false)
     }
 
-    fn factor_memo(&mut self, e: ExprId, memo: &mut HashMap<ExprId, ExprId>) -> ExprId {
+    /// [`factor`](Self::factor), but where several factors are shared by the most terms of
+    /// a small sum, each is tried and the result with the fewest operations after CSE
+    /// kept (`x*(a + c) + y*(a + b)`-like ties decide whether the other factors still
+    /// group). Slower; meant for the few sums of a control law, not for every
+    /// derivative.
+    pub fn factor_searching(&mut self, e: ExprId) -> ExprId {
+        let mut memo = HashMap::new();
+        self.factor_memo(e, &mut memo, true)
+    }
+
+    fn factor_memo(&mut self, e: ExprId, memo: &mut HashMap<ExprId, ExprId>, search: bool) -> ExprId {
         if let Some(&done) = memo.get(&e) {
             return done;
         }
         let result = match self.node(e).clone() {
             Node::Num(_) | Node::Pi | Node::Sym(_) => e,
             Node::Add(terms) => {
-                let terms: Vec<ExprId> = terms.iter().map(|&t| self.factor_memo(t, memo)).collect();
-                self.factor_sum(terms, 0)
+                let terms: Vec<ExprId> = terms.iter().map(|&t| self.factor_memo(t, memo, search)).collect();
+                self.factor_sum(terms, 0, search)
             }
             Node::Mul(factors) => {
-                let factors: Vec<ExprId> = factors.iter().map(|&f| self.factor_memo(f, memo)).collect();
+                let factors: Vec<ExprId> = factors.iter().map(|&f| self.factor_memo(f, memo, search)).collect();
                 self.mul(&factors)
             }
             Node::Pow(b, x) => {
-                let b = self.factor_memo(b, memo);
-                let x = self.factor_memo(x, memo);
+                let b = self.factor_memo(b, memo, search);
+                let x = self.factor_memo(x, memo, search);
                 self.pow(b, x)
             }
             Node::Call(f, a) => {
-                let a = self.factor_memo(a, memo);
+                let a = self.factor_memo(a, memo, search);
                 self.call(f, a)
             }
         };
@@ -153,7 +169,7 @@ impl Exprs {
         }
     }
 
-    fn factor_sum(&mut self, terms: Vec<ExprId>, depth: usize) -> ExprId {
+    fn factor_sum(&mut self, terms: Vec<ExprId>, depth: usize, search: bool) -> ExprId {
         if terms.len() < 2 || depth > 64 {
             return self.add(&terms);
         }
@@ -182,16 +198,44 @@ impl Exprs {
                 }
             }
         }
-        let best = seen.iter().copied().filter(|k| count[k].0 >= 2).max_by(|a, b| {
+        let order = |a: &(ExprId, bool), b: &(ExprId, bool)| {
             // Most terms first; then the costlier factor (a call before a symbol); then the
             // first seen.
             let (ca, cb) = (count[a].0, count[b].0);
             ca.cmp(&cb).then(self.tree_size(a.0).cmp(&self.tree_size(b.0))).then(std::cmp::Ordering::Greater)
-        });
-        let Some(key @ (base, negative)) = best else {
+        };
+        let Some(best) = seen.iter().copied().filter(|k| count[k].0 >= 2).max_by(order) else {
             return self.add(&terms);
         };
-        let power = count[&key].1;
+        let most = count[&best].0;
+        let tied: Vec<((ExprId, bool), Number)> =
+            seen.iter().filter(|k| count[k].0 == most).map(|&k| (k, count[&k].1)).collect();
+        if search && tied.len() > 1 && terms.len() <= SEARCH_TERMS && depth < SEARCH_DEPTH {
+            let mut results: Vec<ExprId> =
+                tied.iter().map(|&(key, power)| self.pull_factor(&terms, key, power, depth, search)).collect();
+            let cost = |e: &ExprId| {
+                let mut builder = super::Builder::new(self);
+                builder.lower(*e);
+                builder.program().operation_count()
+            };
+            // The first of the cheapest: the greedy choice on a tie.
+            let first = results.remove(tied.iter().position(|&(k, _)| k == best).unwrap_or(0));
+            return results.into_iter().fold(first, |a, b| if cost(&b) < cost(&a) { b } else { a });
+        }
+        let power = count[&best].1;
+        self.pull_factor(&terms, best, power, depth, search)
+    }
+
+    /// `terms` with `base^power` (`base^-power` for a negative key) pulled out of those
+    /// that have it, both parts factored further.
+    fn pull_factor(
+        &mut self,
+        terms: &[ExprId],
+        (base, negative): (ExprId, bool),
+        power: Number,
+        depth: usize,
+        search: bool,
+    ) -> ExprId {
         let power = if negative { power.neg() } else { power };
         let factor = {
             let p = self.num(power);
@@ -202,12 +246,12 @@ impl Exprs {
             self.pow(base, p)
         };
         let (with, without): (Vec<ExprId>, Vec<ExprId>) = terms
-            .into_iter()
-            .partition(|&t| self.term_factors(t).iter().any(|&(b, x)| b == base && x.is_negative() == negative));
+            .iter()
+            .partition(|&&t| self.term_factors(t).iter().any(|&(b, x)| b == base && x.is_negative() == negative));
         let quotients: Vec<ExprId> = with.iter().map(|&t| self.mul2(t, inverse)).collect();
-        let inner = self.factor_sum(quotients, depth + 1);
+        let inner = self.factor_sum(quotients, depth + 1, search);
         let factored = self.mul2(factor, inner);
-        let rest = self.factor_sum(without, depth + 1);
+        let rest = self.factor_sum(without, depth + 1, search);
         self.add2(factored, rest)
     }
 }
@@ -238,6 +282,24 @@ mod tests {
         check("x^2*y + x^3", "x^2*(x + y)");
         check("a/x + b/x", "(a + b)/x");
         check("x + y", "x + y");
+    }
+
+    #[test]
+    fn searching_the_ties_finds_the_cheaper_grouping() {
+        let mut ex = Exprs::new();
+        for n in ["x", "y", "z", "a", "b"] {
+            ex.symbol(n);
+        }
+        // The paper's law in miniature: x a velocity sum, cos(b) a cosine, z an angle, a a
+        // sine; x, cos(b) and a each in three terms. The greedy choice takes the call.
+        let e =
+            parse_expression(&mut ex, "2*x + 3*cos(b)*x + 5*z - 7*cos(b)*z + 11*a - 13*a*cos(b) - 17*a*x^2").unwrap();
+        let ops = |ex: &Exprs, e| ex.program(&[e]).operation_count();
+        let greedy = ex.factor(e);
+        let searched = ex.factor_searching(e);
+        assert_eq!(ex.expand(searched), ex.expand(e));
+        assert_eq!(ex.print(searched), "x*(3*cos(b) - 17*x*a + 2) + z*(-7*cos(b) + 5) + a*(-13*cos(b) + 11)");
+        assert!(ops(&ex, searched) < ops(&ex, greedy), "{} against {}", ex.print(searched), ex.print(greedy));
     }
 
     #[test]
