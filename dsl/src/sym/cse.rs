@@ -163,16 +163,17 @@ impl Program {
             Operand::Temp(t) => Operand::Temp(map[t as usize]),
             o => o,
         };
+        // Appends `op`, returning its index.
         let push = |out: &mut Program, op: Op| {
             out.instructions.push(op);
-            Operand::Temp(out.instructions.len() as u32 - 1)
+            out.instructions.len() as u32 - 1
         };
         // Symbols first: their reciprocals come before everything.
         let mut symbols: Vec<Operand> = uses.keys().copied().filter(|d| matches!(d, Operand::Symbol(_))).collect();
         symbols.sort_by_key(|d| key(*d));
         for d in symbols.into_iter().filter(chosen) {
             let r = push(&mut out, Op::Div(Operand::Const(Number::ONE), d));
-            reciprocal.insert(d, r);
+            reciprocal.insert(d, Operand::Temp(r));
         }
         for (i, op) in self.instructions.iter().enumerate() {
             if let Op::Div(Operand::Const(one), d) = *op {
@@ -195,13 +196,13 @@ impl Program {
                 Op::Sqrt(a) => Op::Sqrt(remap(&map, a)),
                 Op::Call(f, a) => Op::Call(f, remap(&map, a)),
             };
-            let Operand::Temp(new) = push(&mut out, op) else { unreachable!() };
+            let new = push(&mut out, op);
             map.push(new);
             let old = Operand::Temp(i as u32);
             if chosen(&old) {
                 // A later `1/d` of the program's own is this one.
                 let r = push(&mut out, Op::Div(Operand::Const(Number::ONE), Operand::Temp(new)));
-                reciprocal.insert(old, r);
+                reciprocal.insert(old, Operand::Temp(r));
             }
         }
         out.outputs = self.outputs.iter().map(|&o| remap(&map, o)).collect();
