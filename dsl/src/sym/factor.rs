@@ -19,6 +19,8 @@ use std::collections::HashMap;
 const SEARCH_TERMS: usize = 24;
 /// How deep in a sum's factoring the search goes.
 const SEARCH_DEPTH: usize = 3;
+/// How many of the tied factors are tried at each level (so at most 4^3 results).
+const SEARCH_WIDTH: usize = 4;
 
 impl Exprs {
     /// `e` with common factors pulled out of every sum in it.
@@ -208,19 +210,22 @@ impl Exprs {
             return self.add(&terms);
         };
         let most = count[&best].0;
-        let tied: Vec<((ExprId, bool), Number)> =
-            seen.iter().filter(|k| count[k].0 == most).map(|&k| (k, count[&k].1)).collect();
+        let mut tied: Vec<(ExprId, bool)> = seen.iter().copied().filter(|k| count[k].0 == most).collect();
         if search && tied.len() > 1 && terms.len() <= SEARCH_TERMS && depth < SEARCH_DEPTH {
-            let mut results: Vec<ExprId> =
-                tied.iter().map(|&(key, power)| self.pull_factor(&terms, key, power, depth, search)).collect();
+            // The greedy choice first, then the next ones in its order (a stable sort: the
+            // first seen first among equals).
+            tied.sort_by_key(|k| std::cmp::Reverse(self.tree_size(k.0)));
+            tied.truncate(SEARCH_WIDTH);
+            let first = self.pull_factor(&terms, tied[0], count[&tied[0]].1, depth, search);
+            let others: Vec<ExprId> =
+                tied[1..].iter().map(|&key| self.pull_factor(&terms, key, count[&key].1, depth, search)).collect();
             let cost = |e: &ExprId| {
                 let mut builder = super::Builder::new(self);
                 builder.lower(*e);
                 builder.program().operation_count()
             };
             // The first of the cheapest: the greedy choice on a tie.
-            let first = results.remove(tied.iter().position(|&(k, _)| k == best).unwrap_or(0));
-            return results.into_iter().fold(first, |a, b| if cost(&b) < cost(&a) { b } else { a });
+            return others.into_iter().fold(first, |a, b| if cost(&b) < cost(&a) { b } else { a });
         }
         let power = count[&best].1;
         self.pull_factor(&terms, best, power, depth, search)
