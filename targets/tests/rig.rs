@@ -143,8 +143,27 @@ fn without_comedilib_it_exits_1_and_says_what_to_install() {
     assert!(stderr.contains("apt-get install libcomedi0") && stderr.contains("LIECTL_COMEDILIB"), "{stderr}");
 }
 
+/// A shared VM can stall the loop for milliseconds, which the run reports as missed
+/// periods, and the arm (simulated by the fixture in real time) drifts meanwhile with the
+/// input held. A run that loses tracking after missing more than 20 periods is run again,
+/// up to three times; one that loses tracking without such stalls fails at once.
 #[test]
 fn the_paper_arm_tracks_through_libcomedi_and_ends_at_0_volts() {
+    for attempt in 1..=3 {
+        let (max_error, y_end, missed) = hil_run();
+        let tracked = max_error < 0.05 && (y_end - std::f64::consts::FRAC_PI_2).abs() < 0.02;
+        if tracked {
+            return;
+        }
+        let report = format!("max |y - y*| = {max_error}, the arm ends at y = {y_end}, {missed} missed periods");
+        assert!(missed > 20 && attempt < 3, "attempt {attempt}: {report}");
+        println!("attempt {attempt}: {report}: the host stalled the loop, run again");
+    }
+}
+
+/// One hardware-in-the-loop run, checked; returns its tracking error, the true arm's
+/// final angle and the missed periods.
+fn hil_run() -> (f64, f64, u64) {
     let (mut command, csv, log) = preloaded_run("hil");
     let started = std::time::Instant::now();
     let out = command.output().unwrap();
@@ -167,6 +186,7 @@ fn the_paper_arm_tracks_through_libcomedi_and_ends_at_0_volts() {
     let median: f64 = first.split(' ').find_map(|w| w.strip_prefix("lateness_median_s=")).unwrap().parse().unwrap();
     assert!(first.contains("lateness_p999_s=") && first.contains("missed_periods="), "{first}");
     assert!((0.0..1e-3).contains(&median), "median lateness {median} s");
+    let missed: u64 = first.split(' ').find_map(|w| w.strip_prefix("missed_periods=")).unwrap().parse().unwrap();
     println!("{lateness}");
 
     // Tracking, from the measured angles in the CSV.
@@ -178,7 +198,6 @@ fn the_paper_arm_tracks_through_libcomedi_and_ends_at_0_volts() {
         .iter()
         .map(|r| (r[y].parse::<f64>().unwrap() - r[y_ref].parse::<f64>().unwrap()).abs())
         .fold(0.0, f64::max);
-    assert!(max_error < 0.05, "max |y - y*| = {max_error}");
     let moved = rows.iter().map(|r| r[code].parse::<u32>().unwrap()).any(|c| c != 8191);
     assert!(moved, "the DAC was never driven");
 
@@ -188,8 +207,8 @@ fn the_paper_arm_tracks_through_libcomedi_and_ends_at_0_volts() {
     assert_eq!(log_value(&log, "dac_codes"), "8191 0 0 0", "{log}");
     assert_eq!(log_value(&log, "counter_configs"), "2", "{log}");
     let y_true: f64 = log_value(&log, "y").parse().unwrap();
-    assert!((y_true - std::f64::consts::FRAC_PI_2).abs() < 0.02, "the arm ends at y = {y_true}");
     assert!(stdout.contains("final codes    8191 (zero 8191)"), "{stdout}");
+    (max_error, y_true, missed)
 }
 
 #[test]
