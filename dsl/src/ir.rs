@@ -270,7 +270,7 @@ fn lower_controller(
                         crate::lie::cheapest(&model.exprs, &candidates, &varying, &[])
                     })
                     .collect();
-                let mut b = Builder::with_fixed(&model.exprs, varying_symbols(model));
+                let mut b = Builder::with_fixed(&model.exprs, varying);
                 let (mut numerators, mut rows, mut e0s, mut labels) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
                 for (ch, &root) in channels.iter().zip(&roots) {
                     let n = b.lower(root);
@@ -398,20 +398,14 @@ fn in_shared_sums(ex: &mut Exprs, e: ExprId, factored: ExprId) -> Vec<ExprId> {
         if !seen.insert(n) {
             continue;
         }
-        match ex.node(n).clone() {
-            Node::Add(terms) => {
-                if let [a, b] = terms[..] {
-                    if let (Node::Sym(x), Node::Sym(y)) = (ex.node(a).clone(), ex.node(b).clone()) {
-                        sums.push((x, y, n));
-                    }
+        if let Node::Add(terms) = ex.node(n) {
+            if let [a, b] = terms[..] {
+                if let (Node::Sym(x), Node::Sym(y)) = (ex.node(a), ex.node(b)) {
+                    sums.push((*x, *y, n));
                 }
-                stack.extend(terms.iter().copied());
             }
-            Node::Mul(factors) => stack.extend(factors.iter().copied()),
-            Node::Pow(b, x) => stack.extend([b, x]),
-            Node::Call(_, a) => stack.push(a),
-            Node::Num(_) | Node::Pi | Node::Sym(_) => {}
         }
+        ex.node(n).for_each_child(|c| stack.push(c));
     }
     let stand_in = ex.symbol("$sum");
     let s = ex.sym(stand_in);

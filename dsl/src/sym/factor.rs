@@ -216,16 +216,15 @@ impl Exprs {
             // first seen first among equals).
             tied.sort_by_key(|k| std::cmp::Reverse(self.tree_size(k.0)));
             tied.truncate(SEARCH_WIDTH);
-            let first = self.pull_factor(&terms, tied[0], count[&tied[0]].1, depth, search);
-            let others: Vec<ExprId> =
-                tied[1..].iter().map(|&key| self.pull_factor(&terms, key, count[&key].1, depth, search)).collect();
+            let results: Vec<ExprId> =
+                tied.iter().map(|&key| self.pull_factor(&terms, key, count[&key].1, depth, search)).collect();
             let cost = |e: &ExprId| {
                 let mut builder = super::Builder::new(self);
                 builder.lower(*e);
                 builder.program().operation_count()
             };
-            // The first of the cheapest: the greedy choice on a tie.
-            return others.into_iter().fold(first, |a, b| if cost(&b) < cost(&a) { b } else { a });
+            // The first of the cheapest (`min_by_key` keeps the first): the greedy choice on a tie.
+            return results.into_iter().min_by_key(cost).unwrap_or_else(|| self.add(&terms));
         }
         let power = count[&best].1;
         self.pull_factor(&terms, best, power, depth, search)
