@@ -1,13 +1,27 @@
 //! Writes what `liectl emit` writes for the paper model into OUT_DIR, so that a test can
-//! compile it (`include!`) with nothing but `liectl-runtime` and compare it with `model!`.
+//! compile it (`include!`) with nothing but `liectl-runtime` and compare it with `model!`;
+//! and the same for the two-link arm with every `param` made a `const`, whose laws are
+//! derived with the constants kept as symbols (`liectl_dsl::compile`).
+
+use liectl_dsl::emit::Float;
+use liectl_dsl::source::SourceFile;
+
+fn emit(name: &str, text: String, out: &str) {
+    let file = SourceFile::new(name, text);
+    let compiled = liectl_dsl::compile(&file, &Default::default()).expect("the model compiles");
+    let code = liectl_dsl::emit::file(&compiled, &file.name, Some(Float::F64)).expect("valid Rust");
+    let dir = std::path::PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
+    std::fs::write(dir.join(out), code).expect("OUT_DIR is writable");
+}
 
 fn main() {
-    let model = "../examples/flexible_joint.lie";
-    println!("cargo::rerun-if-changed={model}");
-    let text = std::fs::read_to_string(model).expect("the paper model");
-    let file = liectl_dsl::source::SourceFile::new("examples/flexible_joint.lie", text);
-    let compiled = liectl_dsl::compile(&file, &Default::default()).expect("the paper model compiles");
-    let code = liectl_dsl::emit::file(&compiled, &file.name, Some(liectl_dsl::emit::Float::F64)).expect("valid Rust");
-    let out = std::path::PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
-    std::fs::write(out.join("flexible_joint_emitted.rs"), code).expect("OUT_DIR is writable");
+    let paper = "../examples/flexible_joint.lie";
+    let arm = "../examples/two_link_flexible_arm.lie";
+    println!("cargo::rerun-if-changed={paper}");
+    println!("cargo::rerun-if-changed={arm}");
+    let text = std::fs::read_to_string(paper).expect("the paper model");
+    emit("examples/flexible_joint.lie", text, "flexible_joint_emitted.rs");
+    let text = std::fs::read_to_string(arm).expect("the two-link arm");
+    let consts: String = text.lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect();
+    emit("examples/two_link_flexible_arm.lie (every param a const)", consts, "two_link_consts_emitted.rs");
 }

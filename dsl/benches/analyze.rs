@@ -34,10 +34,22 @@ fn parse_only(bencher: divan::Bencher, name: &str) {
 }
 
 /// What `model!` does for a model file, up to handing tokens to rustc: parse, check,
-/// analyse, synthesize, lower, and emit the module.
-#[divan::bench(args = ["flexible_joint", "two_link_flexible_arm"], sample_count = 20)]
-fn macro_expansion(bencher: divan::Bencher, name: &str) {
-    let file = load(name);
+/// analyse, synthesize, lower, and emit the module. The `consts` variants make every
+/// `param` a `const`; `compile` then derives the laws twice (folded, and with the
+/// constants as symbols) and keeps the cheaper.
+#[divan::bench(
+    args = ["flexible_joint", "two_link_flexible_arm", "flexible_joint consts", "two_link_flexible_arm consts"],
+    sample_count = 20
+)]
+fn macro_expansion(bencher: divan::Bencher, arg: &str) {
+    let (name, consts) = arg.split_once(' ').map_or((arg, false), |(name, _)| (name, true));
+    let mut file = load(name);
+    if consts {
+        file = SourceFile::new(
+            name,
+            file.text.lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect::<String>(),
+        );
+    }
     bencher.bench(|| {
         let compiled = liectl_dsl::compile(divan::black_box(&file), &Options::default()).expect("valid");
         liectl_dsl::emit::module(&compiled, name, liectl_dsl::emit::Mode::Macro, None)

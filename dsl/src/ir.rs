@@ -169,7 +169,7 @@ fn lower_controller(
     let gains = c.law.gains(&output_names);
     // The parameters are fixed between steps: what depends on them alone is grouped, so
     // the generated code computes it once, when they are set.
-    let params: Vec<SymbolId> = model.params.iter().map(|p| p.symbol).collect();
+    let params: Vec<SymbolId> = model.fixed_symbols();
     let exprs = &model.exprs;
     let mut b = Builder::with_fixed(exprs, varying_symbols(model));
     let constant = Operand::Const;
@@ -424,7 +424,7 @@ fn in_shared_sums(ex: &mut Exprs, e: ExprId, factored: ExprId) -> Vec<ExprId> {
 /// `c` with its shared divisors turned into reciprocals ([`Program::with_reciprocals`]),
 /// its labels following their values.
 fn share_reciprocals(model: &Model, mut c: ControllerIr) -> ControllerIr {
-    let params: Vec<SymbolId> = model.params.iter().map(|p| p.symbol).collect();
+    let params: Vec<SymbolId> = model.fixed_symbols();
     let (program, map) = c.program.with_reciprocals(|s| params.contains(&s));
     for (o, _) in &mut c.labels {
         if let Operand::Temp(t) = o {
@@ -458,9 +458,9 @@ fn decoupling_labels(model: &Model, ch: &Channel, row: &[Operand]) -> Vec<(Opera
         .collect()
 }
 
-/// Every symbol but the parameters.
+/// Every symbol but the parameters (and the constants kept as symbols).
 fn varying_symbols(model: &Model) -> Vec<SymbolId> {
-    let params: Vec<SymbolId> = model.params.iter().map(|p| p.symbol).collect();
+    let params: Vec<SymbolId> = model.fixed_symbols();
     (0..model.exprs.symbol_count() as u32).map(SymbolId).filter(|s| !params.contains(s)).collect()
 }
 

@@ -52,9 +52,39 @@ pub struct Compiled {
     pub ir: ir::ModelIr,
 }
 
+impl Compiled {
+    /// The operations every controller's step performs, summed (those of the parameters
+    /// and constants alone are done once, when the parameters are set).
+    pub fn step_operations(&self) -> usize {
+        let fixed = self.analyzed.model.fixed_symbols();
+        self.ir.controllers.iter().map(|c| c.program.varying_operation_count(|s| fixed.contains(&s))).sum()
+    }
+}
+
 /// The whole pipeline: [`analyze`], then lowering to straight-line programs.
+///
+/// A model's `const`s are folded into its expressions before anything is derived, which
+/// merges the numbers of a law into fewer terms (the paper's FL law: 30 operations folded
+/// against 39 with `param`s). But a large law can also lose the factored structure its
+/// symbols gave it: the two-link arm's FL law with every parameter `const` came to 497
+/// operations, against 284 with `param`s. So a model whose constants are at least as
+/// many as its parameters is also compiled with its constants kept as symbols
+/// ([`check::model_with`], their numbers written in by the generated code), and the
+/// version whose steps do fewer operations is kept (the folded one on a tie).
 pub fn compile(file: &SourceFile, options: &lie::Options) -> Result<Compiled, Diagnostics> {
-    let mut analyzed = analyze(file, options)?;
+    let folded = compile_with(file, options, false)?;
+    let model = &folded.analyzed.model;
+    if model.consts.is_empty() || model.consts.len() < model.params.len() {
+        return Ok(folded);
+    }
+    match compile_with(file, options, true) {
+        Ok(symbolic) if symbolic.step_operations() < folded.step_operations() => Ok(symbolic),
+        _ => Ok(folded),
+    }
+}
+
+fn compile_with(file: &SourceFile, options: &lie::Options, symbolic_consts: bool) -> Result<Compiled, Diagnostics> {
+    let mut analyzed = analyze_with(file, options, symbolic_consts)?;
     let ir = ir::lower(&mut analyzed.model, &analyzed.analysis, &analyzed.controllers);
     Ok(Compiled { analyzed, ir })
 }
@@ -62,13 +92,18 @@ pub fn compile(file: &SourceFile, options: &lie::Options) -> Result<Compiled, Di
 /// Parses, checks and analyses a model file. On error, the diagnostics say why (all the
 /// errors of the first phase that had any, and the warnings so far).
 pub fn analyze(file: &SourceFile, options: &lie::Options) -> Result<Analyzed, Diagnostics> {
+    analyze_with(file, options, false)
+}
+
+/// [`analyze`], with the `const`s kept as symbols if `symbolic_consts` ([`check::model_with`]).
+pub fn analyze_with(file: &SourceFile, options: &lie::Options, symbolic_consts: bool) -> Result<Analyzed, Diagnostics> {
     let mut diags = Diagnostics::default();
     let ast = syntax::parse(file, &mut diags);
     if diags.barrier().is_err() {
         diags.sort();
         return Err(diags);
     }
-    let mut model = check::model(&ast, &mut diags);
+    let mut model = check::model_with(&ast, &mut diags, symbolic_consts);
     if diags.barrier().is_err() {
         return Err(diags);
     }

@@ -95,6 +95,9 @@ pub struct Const {
     pub name: String,
     pub value: Number,
     pub span: Span,
+    /// The symbol the model's expressions use for it when its constants are kept
+    /// symbolic ([`crate::check::model_with`]); `None` when they hold its number.
+    pub symbol: Option<SymbolId>,
 }
 
 /// A state or an input, with its declared interval (the actuator limits of an input,
@@ -150,7 +153,22 @@ impl Model {
         for p in &self.params {
             values[p.symbol.0 as usize] = p.value.to_f64();
         }
+        for (symbol, value) in self.const_symbols() {
+            values[symbol.0 as usize] = value.to_f64();
+        }
         values
+    }
+
+    /// The constants kept as symbols, with their values (none unless the model was checked
+    /// with them symbolic).
+    pub fn const_symbols(&self) -> impl Iterator<Item = (SymbolId, Number)> + '_ {
+        self.consts.iter().filter_map(|c| Some((c.symbol?, c.value)))
+    }
+
+    /// The symbols fixed over a run: the parameters and the constants kept as symbols.
+    /// What depends on them alone is computed once, not at every step.
+    pub fn fixed_symbols(&self) -> Vec<SymbolId> {
+        self.params.iter().map(|p| p.symbol).chain(self.const_symbols().map(|(s, _)| s)).collect()
     }
 
     pub fn param(&self, name: &str) -> Option<&Param> {

@@ -53,7 +53,7 @@ fn paper_laws_operation_counts() {
     let counts = |text: String| -> Vec<(String, usize, usize)> {
         let file = liectl_dsl::source::SourceFile::new("flexible_joint.lie", text);
         let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
-        let params: Vec<_> = compiled.analyzed.model.params.iter().map(|p| p.symbol).collect();
+        let params = compiled.analyzed.model.fixed_symbols();
         compiled
             .ir
             .controllers
@@ -73,4 +73,63 @@ fn paper_laws_operation_counts() {
     );
     let folded: String = text.lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect();
     assert_eq!(counts(folded), expect(&[("fl", 30, 0), ("ifl", 33, 0), ("sm", 23, 0), ("ism", 25, 0), ("pid", 6, 0)]));
+}
+
+/// A model whose parameters are all `const` is never worse than with `param`s: the
+/// two-link arm's laws, folded before anything is derived, came to 497 operations per FL
+/// step against 284 with `param`s; `compile` also derives them with the constants as
+/// symbols and keeps that version. The generated code has no `Params` field for them and
+/// writes their numbers, and gives what the `param` version gives.
+#[test]
+fn constants_never_cost_more_than_parameters() {
+    let step_counts = |text: &str| -> Vec<(String, usize)> {
+        let file = liectl_dsl::source::SourceFile::new("two_link_flexible_arm.lie", text.to_string());
+        let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
+        let fixed = compiled.analyzed.model.fixed_symbols();
+        compiled
+            .ir
+            .controllers
+            .iter()
+            .map(|c| (c.controller.name.clone(), c.program.varying_operation_count(|s| fixed.contains(&s))))
+            .collect()
+    };
+    let text = common::load(&common::examples_dir().join("two_link_flexible_arm.lie")).text;
+    let consts: String = text.lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect();
+    let with_params = step_counts(&text);
+    let with_consts = step_counts(&consts);
+    eprintln!("per step, params: {with_params:?}; consts: {with_consts:?}");
+    assert_eq!(with_params.len(), with_consts.len());
+    for ((name, p), (_, c)) in with_params.iter().zip(&with_consts) {
+        assert!(c <= p, "{name}: {c} operations per step with consts, {p} with params");
+    }
+
+    let file = liectl_dsl::source::SourceFile::new("two_link_flexible_arm.lie", consts);
+    let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
+    assert!(compiled.analyzed.model.const_symbols().count() > 10, "the constants are kept as symbols");
+    let code = emit::file(&compiled, "two_link_flexible_arm.lie", Some(Float::F64)).expect("valid Rust");
+    let params = code.split("pub struct Params<T>").nth(1).and_then(|s| s.split('}').next()).expect("a Params struct");
+    assert!(!params.contains("pub m1"), "no field for a constant: {params}");
+}
+
+/// With the constants kept symbolic, the dynamics use their symbols, while the values
+/// of parameters and the bounds of intervals (expressions of numbers) still use the numbers.
+#[test]
+fn symbolic_constants_are_symbols_only_where_the_model_varies() {
+    let text = "model c\nconst a = 2\nparam p = 3*a\nstate x in [-a, a]\ninput u in [-a, a]\n\
+                der(x) = -a*x + p*u\noutput y = x\ncontroller fl : fl { poly = s + 1 }\n";
+    let file = liectl_dsl::source::SourceFile::new("c.lie", text);
+    for symbolic in [false, true] {
+        let analyzed = liectl_dsl::analyze_with(&file, &Default::default(), symbolic).expect("valid");
+        let model = &analyzed.model;
+        let f = model.exprs.print(model.f[0]);
+        assert_eq!(f.contains('a'), symbolic, "{f}");
+        assert_eq!(model.consts[0].symbol.is_some(), symbolic);
+        assert_eq!(model.params[0].value.to_f64(), 6.0);
+        assert_eq!(model.states[0].range, Some((-2.0, 2.0)));
+        assert_eq!(model.default_symbol_values().len(), model.exprs.symbol_count());
+        if let Some(s) = model.consts[0].symbol {
+            assert_eq!(model.default_symbol_values()[s.0 as usize], 2.0);
+            assert!(model.fixed_symbols().contains(&s));
+        }
+    }
 }

@@ -92,7 +92,7 @@ impl Interpreted {
             })
             .collect();
         let outputs = vec![0.0; ir.program.outputs.len()];
-        let params: Vec<SymbolId> = model.params.iter().map(|p| p.symbol).collect();
+        let params: Vec<SymbolId> = model.fixed_symbols();
         let tape = Tape::with_invariant(&ir.program, |s| params.contains(&s));
         let mut registers = tape.registers();
         tape.set_symbols(&mut registers, &model.default_symbol_values());

@@ -84,6 +84,39 @@ fn two_link_generated_steps_match_the_interpreter() {
     compare(&compiled, "sta", arm::Sta::new(p), arm::Sta::telemetries, arm::Sta::rcond, &mut sample, 2000);
 }
 
+// Only the FL law of the all-`const` arm is compared.
+#[allow(dead_code)]
+mod consts {
+    include!(concat!(env!("OUT_DIR"), "/two_link_consts_emitted.rs"));
+}
+
+#[test]
+fn the_arm_with_every_parameter_const_steps_as_with_params() {
+    // Its laws are derived with the constants as symbols (fewer operations than folding
+    // them first: tests/../dsl/tests/codegen.rs), their numbers written into the code.
+    let p = arm::Params::<f64>::default();
+    let mut with_params = arm::Fl::new(p);
+    let mut with_consts = consts::two_link_flexible_arm::Fl::new(Default::default());
+    let mut rng = Rng(0x5eed);
+    for step in 0..2000 {
+        let (x, r) = arm_sample(&mut rng);
+        let (a, b) = (with_params.step(&x, &r, 1e-3), with_consts.step(&x, &r, 1e-3));
+        assert_eq!(with_params.status(), with_consts.status(), "step {step}");
+        for i in 0..2 {
+            assert!(close(a[i], b[i], 1e-12), "step {step}: u{i} {} with params, {} with consts", a[i], b[i]);
+        }
+    }
+    // And the interpreter, which reads the constants' values from the model, agrees.
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/two_link_flexible_arm.lie"));
+    let consts_text: String = text.unwrap().lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect();
+    let file = liectl_dsl::source::SourceFile::new("two_link_consts.lie", consts_text);
+    let compiled = liectl_dsl::compile(&file, &Default::default()).unwrap();
+    assert!(compiled.analyzed.model.params.is_empty() && compiled.analyzed.model.const_symbols().count() > 10);
+    let c = consts::two_link_flexible_arm::Fl::new(Default::default());
+    use consts::two_link_flexible_arm::Fl;
+    compare(&compiled, "fl", c, Fl::telemetries, Fl::rcond, &mut || arm_sample(&mut rng), 500);
+}
+
 #[test]
 fn two_masses_generated_steps_match_the_interpreter() {
     let compiled = compiled("models/two_masses.lie");

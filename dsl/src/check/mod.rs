@@ -67,8 +67,18 @@ struct Def {
 /// Checks a parsed file and builds its model. Never fails: problems go to `diags`, and
 /// the model holds what could be made sense of.
 pub fn model(file: &ast::File, diags: &mut Diagnostics) -> Model {
+    model_with(file, diags, false)
+}
+
+/// [`model`], with the `const`s kept as symbols in the dynamics, outputs and `let`s
+/// (`symbolic_consts`) instead of their numbers: the laws are then derived as with
+/// parameters, and the generated code writes each constant's number where a parameter
+/// would be read. (Intervals, operating points and the values of `param`s and `const`s
+/// still use the numbers.)
+pub fn model_with(file: &ast::File, diags: &mut Diagnostics, symbolic_consts: bool) -> Model {
     let file = lagrange::with_rate_states(file);
     let mut c = Checker::new(&file, diags);
+    c.symbolic_consts = symbolic_consts;
     c.check_header();
     c.check_definitions();
     c.check_consts();
@@ -102,6 +112,8 @@ struct Checker<'a> {
     const_values: Vec<Option<Number>>,
     let_values: Vec<Option<ExprId>>,
     used: HashSet<String>,
+    /// Keep the `const`s as symbols where states may appear ([`model_with`]).
+    symbolic_consts: bool,
 }
 
 impl<'a> Checker<'a> {
@@ -140,6 +152,7 @@ impl<'a> Checker<'a> {
             const_values: Vec::new(),
             let_values: Vec::new(),
             used: HashSet::new(),
+            symbolic_consts: false,
         }
     }
 
@@ -264,6 +277,7 @@ impl<'a> Checker<'a> {
                 name: name.name.clone(),
                 value: v.unwrap_or(Number::ZERO),
                 span: name.span,
+                symbol: None,
             });
         }
     }
@@ -292,6 +306,11 @@ impl<'a> Checker<'a> {
     fn create_symbols(&mut self) {
         for p in &mut self.model.params {
             p.symbol = self.model.exprs.symbol(&p.name);
+        }
+        if self.symbolic_consts {
+            for c in &mut self.model.consts {
+                c.symbol = Some(self.model.exprs.symbol(&c.name));
+            }
         }
         for (decls, out) in [
             (&self.state_decls, &mut self.model.states),
@@ -554,6 +573,11 @@ impl<'a> Checker<'a> {
             let inputs = &self.model.inputs;
             let disturbances = &self.model.disturbances;
             let const_values = &self.const_values;
+            // A constant is its symbol where the expression may vary (it has states), its
+            // number in the expressions of numbers (values, bounds).
+            let consts = &self.model.consts;
+            let const_symbol =
+                |i: usize| consts.get(i).and_then(|c| c.symbol).filter(|_| allowed.contains(&Kind::State));
             let let_values = &self.let_values;
             let used = &mut self.used;
             let mut resolve = |exprs: &mut Exprs, name: &str, span: Span| -> Resolved {
@@ -570,7 +594,10 @@ impl<'a> Checker<'a> {
                     Kind::State => Some(exprs.sym(states[def.index].symbol)),
                     Kind::Input => Some(exprs.sym(inputs[def.index].symbol)),
                     Kind::Disturbance => Some(exprs.sym(disturbances[def.index].symbol)),
-                    Kind::Const => const_values[def.index].map(|n| exprs.num(n)),
+                    Kind::Const => match const_symbol(def.index) {
+                        Some(s) => Some(exprs.sym(s)),
+                        None => const_values[def.index].map(|n| exprs.num(n)),
+                    },
                     Kind::Let => let_values[def.index],
                     Kind::Output => None,
                 };

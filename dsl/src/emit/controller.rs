@@ -25,7 +25,7 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
         scope.symbols.insert(s, if mimo { quote!(self.state.integral[#i]) } else { quote!(self.state.integral) });
     }
     // Parameter-only work is done once, in `new` and `set_params`, not at every step.
-    let params: std::collections::HashSet<_> = model.params.iter().map(|p| p.symbol).collect();
+    let params: std::collections::HashSet<_> = model.fixed_symbols().into_iter().collect();
     let invariant = c.program.invariant_instructions(|s| params.contains(&s));
     let variant: Vec<bool> = invariant.iter().map(|i| !i).collect();
     let mut needed = vec![false; invariant.len()];
@@ -57,8 +57,10 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
             );
         }
         if let Some(first) = invariant.iter().position(|v| *v) {
-            derive_comments
-                .insert(first, format!("from the parameters alone: {}", super::operations(derive_operations)));
+            derive_comments.insert(
+                first,
+                format!("from the {} alone: {}", fixed_words(model), super::operations(derive_operations)),
+            );
         }
     }
     if mode == Mode::Emit {
@@ -452,4 +454,13 @@ fn controller_docs(compiled: &Compiled, c: &ControllerIr) -> Vec<String> {
         );
     }
     lines
+}
+
+/// What the hoisted work depends on: "parameters", "constants" (kept as symbols), or both.
+fn fixed_words(model: &crate::model::Model) -> &'static str {
+    match (model.params.is_empty(), model.const_symbols().next().is_none()) {
+        (false, true) | (true, true) => "parameters",
+        (true, false) => "constants",
+        (false, false) => "parameters and constants",
+    }
 }

@@ -230,13 +230,18 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
     }
 }
 
-/// Parameters as `p.NAME`, states as their own names (bound from `x`), inputs from `u`.
+/// Parameters as `p.NAME`, constants kept as symbols as their numbers, states as their
+/// own names (bound from `x`), inputs from `u`.
 fn base_scope(compiled: &Compiled) -> Scope {
     let model = &compiled.analyzed.model;
     let mut scope = Scope::default();
     for p in &model.params {
         let f = names::field(&p.name);
         scope.symbols.insert(p.symbol, quote!(p.#f));
+    }
+    for (symbol, value) in model.const_symbols() {
+        let literal = f64_literal(value.to_f64());
+        scope.symbols.insert(symbol, quote!(<T as ::liectl_runtime::Real>::from_f64(#literal)));
     }
     for v in model.states.iter().chain(&model.inputs) {
         let local = names::local(&v.name);
