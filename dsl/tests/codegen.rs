@@ -48,31 +48,41 @@ fn mimo_model_code() {
 /// they are set) and with every parameter a `const` (folded). The comparison is
 /// the FL law: SymPy, SymForce and CasADi at 30, 32 and 29 folded, 55, 49 and 52 with
 /// symbolic parameters.
+/// Each controller's operations per step and once when the parameters are set, for a
+/// model's text.
+fn operation_counts(text: &str) -> Vec<(String, usize, usize)> {
+    let file = liectl_dsl::source::SourceFile::new("model.lie", text.to_string());
+    let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
+    let fixed = compiled.analyzed.model.fixed_symbols();
+    compiled
+        .ir
+        .controllers
+        .iter()
+        .map(|c| {
+            let step = c.program.varying_operation_count(|s| fixed.contains(&s));
+            (c.controller.name.clone(), step, c.program.operation_count() - step)
+        })
+        .collect()
+}
+
+/// The text with every `param` made a `const`.
+fn all_const(text: &str) -> String {
+    text.lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect()
+}
+
 #[test]
 fn paper_laws_operation_counts() {
-    let counts = |text: String| -> Vec<(String, usize, usize)> {
-        let file = liectl_dsl::source::SourceFile::new("flexible_joint.lie", text);
-        let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
-        let params = compiled.analyzed.model.fixed_symbols();
-        compiled
-            .ir
-            .controllers
-            .iter()
-            .map(|c| {
-                let step = c.program.varying_operation_count(|s| params.contains(&s));
-                (c.controller.name.clone(), step, c.program.operation_count() - step)
-            })
-            .collect()
-    };
     let text = common::load(&common::examples_dir().join("flexible_joint.lie")).text;
     let expect =
         |rows: &[(&str, usize, usize)]| rows.iter().map(|&(n, a, b)| (n.to_string(), a, b)).collect::<Vec<_>>();
     assert_eq!(
-        counts(text.clone()),
+        operation_counts(&text),
         expect(&[("fl", 39, 18), ("ifl", 41, 18), ("sm", 23, 9), ("ism", 25, 9), ("pid", 6, 0)])
     );
-    let folded: String = text.lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect();
-    assert_eq!(counts(folded), expect(&[("fl", 30, 0), ("ifl", 33, 0), ("sm", 23, 0), ("ism", 25, 0), ("pid", 6, 0)]));
+    assert_eq!(
+        operation_counts(&all_const(&text)),
+        expect(&[("fl", 30, 0), ("ifl", 33, 0), ("sm", 23, 0), ("ism", 25, 0), ("pid", 6, 0)])
+    );
 }
 
 /// A model whose parameters are all `const` is never worse than with `param`s: the
@@ -82,24 +92,13 @@ fn paper_laws_operation_counts() {
 /// writes their numbers, and gives what the `param` version gives.
 #[test]
 fn constants_never_cost_more_than_parameters() {
-    let step_counts = |text: &str| -> Vec<(String, usize)> {
-        let file = liectl_dsl::source::SourceFile::new("two_link_flexible_arm.lie", text.to_string());
-        let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
-        let fixed = compiled.analyzed.model.fixed_symbols();
-        compiled
-            .ir
-            .controllers
-            .iter()
-            .map(|c| (c.controller.name.clone(), c.program.varying_operation_count(|s| fixed.contains(&s))))
-            .collect()
-    };
     let text = common::load(&common::examples_dir().join("two_link_flexible_arm.lie")).text;
-    let consts: String = text.lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect();
-    let with_params = step_counts(&text);
-    let with_consts = step_counts(&consts);
+    let consts = all_const(&text);
+    let with_params = operation_counts(&text);
+    let with_consts = operation_counts(&consts);
     eprintln!("per step, params: {with_params:?}; consts: {with_consts:?}");
     assert_eq!(with_params.len(), with_consts.len());
-    for ((name, p), (_, c)) in with_params.iter().zip(&with_consts) {
+    for ((name, p, _), (_, c, _)) in with_params.iter().zip(&with_consts) {
         assert!(c <= p, "{name}: {c} operations per step with consts, {p} with params");
     }
 
