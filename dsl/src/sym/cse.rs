@@ -40,6 +40,30 @@ impl Op {
             Op::Neg(a) | Op::Sqrt(a) | Op::Call(_, a) => vec![a],
         }
     }
+
+    /// The same operation on operands mapped by `f`.
+    pub fn map_operands(self, mut f: impl FnMut(Operand) -> Operand) -> Op {
+        match self {
+            Op::Add(a, b) => Op::Add(f(a), f(b)),
+            Op::Sub(a, b) => Op::Sub(f(a), f(b)),
+            Op::Mul(a, b) => Op::Mul(f(a), f(b)),
+            Op::Div(a, b) => Op::Div(f(a), f(b)),
+            Op::Powf(a, b) => Op::Powf(f(a), f(b)),
+            Op::Neg(a) => Op::Neg(f(a)),
+            Op::Sqrt(a) => Op::Sqrt(f(a)),
+            Op::Call(func, a) => Op::Call(func, f(a)),
+        }
+    }
+}
+
+/// Whether `o` is fixed when the `invariant` symbols are: a constant, such a symbol, or a
+/// temporary that `fixed` (the earlier instructions' verdicts) marks.
+fn fixed_operand(o: Operand, invariant: &impl Fn(SymbolId) -> bool, fixed: &[bool]) -> bool {
+    match o {
+        Operand::Const(_) => true,
+        Operand::Symbol(s) => invariant(s),
+        Operand::Temp(t) => fixed[t as usize],
+    }
 }
 
 /// A straight-line program: `instructions[i]` computes temporary `i` from symbols,
@@ -64,11 +88,7 @@ impl Program {
     pub fn invariant_instructions(&self, invariant: impl Fn(SymbolId) -> bool) -> Vec<bool> {
         let mut out: Vec<bool> = Vec::with_capacity(self.instructions.len());
         for op in &self.instructions {
-            let fixed = op.operands().iter().all(|o| match *o {
-                Operand::Const(_) => true,
-                Operand::Symbol(s) => invariant(s),
-                Operand::Temp(t) => out[t as usize],
-            });
+            let fixed = op.operands().into_iter().all(|o| fixed_operand(o, &invariant, &out));
             out.push(fixed);
         }
         out
@@ -141,11 +161,7 @@ impl Program {
     /// value now is (`map[i]`).
     pub fn with_reciprocals(&self, invariant: impl Fn(SymbolId) -> bool) -> (Program, Vec<u32>) {
         let fixed = self.invariant_instructions(&invariant);
-        let is_fixed = |o: Operand| match o {
-            Operand::Const(_) => true,
-            Operand::Symbol(s) => invariant(s),
-            Operand::Temp(t) => fixed[t as usize],
-        };
+        let is_fixed = |o: Operand| fixed_operand(o, &invariant, &fixed);
         // Varying divisions by each non-constant divisor.
         let mut uses: HashMap<Operand, usize> = HashMap::new();
         for (i, op) in self.instructions.iter().enumerate() {
@@ -187,14 +203,7 @@ impl Program {
                 Op::Div(a, d) if reciprocal.contains_key(&d) && a != Operand::Const(Number::ONE) => {
                     Op::Mul(remap(&map, a), reciprocal[&d])
                 }
-                Op::Add(a, b) => Op::Add(remap(&map, a), remap(&map, b)),
-                Op::Sub(a, b) => Op::Sub(remap(&map, a), remap(&map, b)),
-                Op::Mul(a, b) => Op::Mul(remap(&map, a), remap(&map, b)),
-                Op::Div(a, b) => Op::Div(remap(&map, a), remap(&map, b)),
-                Op::Powf(a, b) => Op::Powf(remap(&map, a), remap(&map, b)),
-                Op::Neg(a) => Op::Neg(remap(&map, a)),
-                Op::Sqrt(a) => Op::Sqrt(remap(&map, a)),
-                Op::Call(f, a) => Op::Call(f, remap(&map, a)),
+                other => other.map_operands(|o| remap(&map, o)),
             };
             let new = push(&mut out, op);
             map.push(new);
