@@ -144,27 +144,14 @@ fn without_comedilib_it_exits_1_and_says_what_to_install() {
 }
 
 /// A shared VM can stall the loop for milliseconds, which the run reports as missed
-/// periods, and the arm (simulated by the fixture in real time) drifts meanwhile with the
-/// input held. A run that loses tracking after missing more than 20 periods is run again,
-/// up to three times; one that loses tracking without such stalls fails at once.
+/// periods; an arm simulated in real time would drift meanwhile with the input held (once
+/// 155 missed periods gave a 0.147 rad error). So the fixture pauses the arm for whatever
+/// of a gap between two calls exceeds 2 ms (two periods): the test checks the loop and the
+/// law through the unchanged libcomedi, with the stalls still measured and reported.
 #[test]
 fn the_paper_arm_tracks_through_libcomedi_and_ends_at_0_volts() {
-    for attempt in 1..=3 {
-        let (max_error, y_end, missed) = hil_run();
-        let tracked = max_error < 0.05 && (y_end - std::f64::consts::FRAC_PI_2).abs() < 0.02;
-        if tracked {
-            return;
-        }
-        let report = format!("max |y - y*| = {max_error}, the arm ends at y = {y_end}, {missed} missed periods");
-        assert!(missed > 20 && attempt < 3, "attempt {attempt}: {report}");
-        println!("attempt {attempt}: {report}: the host stalled the loop, run again");
-    }
-}
-
-/// One hardware-in-the-loop run, checked; returns its tracking error, the true arm's
-/// final angle and the missed periods.
-fn hil_run() -> (f64, f64, u64) {
     let (mut command, csv, log) = preloaded_run("hil");
+    command.env("LIECTL_S626_MAX_GAP_MS", "2");
     let started = std::time::Instant::now();
     let out = command.output().unwrap();
     let elapsed = started.elapsed().as_secs_f64();
@@ -208,7 +195,10 @@ fn hil_run() -> (f64, f64, u64) {
     assert_eq!(log_value(&log, "counter_configs"), "2", "{log}");
     let y_true: f64 = log_value(&log, "y").parse().unwrap();
     assert!(stdout.contains("final codes    8191 (zero 8191)"), "{stdout}");
-    (max_error, y_true, missed)
+    let paused: f64 = log_value(&log, "paused_ms").parse().unwrap();
+    println!("{missed} missed periods; the fixture's arm paused {paused} ms");
+    assert!(max_error < 0.05, "max |y - y*| = {max_error} ({missed} missed periods)");
+    assert!((y_true - std::f64::consts::FRAC_PI_2).abs() < 0.02, "the arm ends at y = {y_true}");
 }
 
 #[test]

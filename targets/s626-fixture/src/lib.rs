@@ -16,7 +16,10 @@
 //! Environment: `LIECTL_S626_DEVICE` (the path it answers for; default `/dev/comedi0`),
 //! `LIECTL_S626_GAIN` (the amplifier's motor volts per DAC volt; default 2.4),
 //! `LIECTL_S626_PULSES` (encoder pulses per revolution; default 1000), `LIECTL_S626_LOG`
-//! (a file it writes at `close`: the last DAC codes, the writes, the arm's true state).
+//! (a file it writes at `close`: the last DAC codes, the writes, the arm's true state),
+//! `LIECTL_S626_MAX_GAP_MS` (if set, the arm advances at most this long between two
+//! calls, and is paused for the rest of a longer gap: a test's loop that the host
+//! deschedules then finds the arm where its samples left it; default: real time).
 //!
 //! Every other path and file descriptor goes to libc's own functions (`dlsym(RTLD_NEXT)`).
 // An LD_PRELOAD fixture is C functions interposed on libc's: it cannot be written
@@ -217,7 +220,10 @@ pub unsafe extern "C" fn open(path: *const c_char, flags: c_int, mode: libc::mod
     if fd >= 0 {
         let gain = env_f64("LIECTL_S626_GAIN", 2.4);
         let pulses = env_f64("LIECTL_S626_PULSES", 1000.0);
-        *CARD.lock().unwrap_or_else(|e| e.into_inner()) = Some(s626::Card::new(now_ns(), gain, pulses));
+        let mut card = s626::Card::new(now_ns(), gain, pulses);
+        let max_gap_ms = env_f64("LIECTL_S626_MAX_GAP_MS", 0.0);
+        card.max_gap_ns = (max_gap_ms > 0.0).then_some((max_gap_ms * 1e6) as i64);
+        *CARD.lock().unwrap_or_else(|e| e.into_inner()) = Some(card);
         DEVICE_FD.store(fd, Ordering::SeqCst);
     }
     fd
@@ -243,8 +249,19 @@ fn write_log(card: &s626::Card) {
     let (x, y) = card.truth();
     let codes = card.readback();
     let text = format!(
-        "dac_codes = {} {} {} {}\ndac_writes = {}\ncounter_configs = {}\ntheta1 = {}\nomega1 = {}\ntheta2 = {}\nomega2 = {}\ny = {}\n",
-        codes[0], codes[1], codes[2], codes[3], card.dac_writes, card.counter_configs, x[0], x[1], x[2], x[3], y
+        "dac_codes = {} {} {} {}\ndac_writes = {}\ncounter_configs = {}\npaused_ms = {}\ntheta1 = {}\nomega1 = {}\ntheta2 = {}\nomega2 = {}\ny = {}\n",
+        codes[0],
+        codes[1],
+        codes[2],
+        codes[3],
+        card.dac_writes,
+        card.counter_configs,
+        card.paused_ns as f64 * 1e-6,
+        x[0],
+        x[1],
+        x[2],
+        x[3],
+        y
     );
     let _ = std::fs::write(path, text);
 }

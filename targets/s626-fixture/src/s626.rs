@@ -161,6 +161,12 @@ pub struct Card {
     offsets: [i64; 6],
     pub dac_writes: u64,
     pub counter_configs: u64,
+    /// With `Some(gap)`, the arm advances at most `gap` ns between two calls: the rest of a
+    /// longer gap (the caller descheduled by the host) passes with the arm paused, as a
+    /// simulator in lockstep with its controller would have it.
+    pub max_gap_ns: Option<i64>,
+    /// The time the arm spent paused so, ns.
+    pub paused_ns: i64,
 }
 
 impl Card {
@@ -178,6 +184,8 @@ impl Card {
             offsets: [0; 6],
             dac_writes: 0,
             counter_configs: 0,
+            max_gap_ns: None,
+            paused_ns: 0,
         }
     }
 
@@ -195,6 +203,10 @@ impl Card {
     /// 0.1 ms).
     pub fn advance(&mut self, now_ns: i64) {
         const STEP_NS: i64 = 100_000;
+        if let Some(gap) = self.max_gap_ns.filter(|&gap| now_ns - self.t_ns > gap) {
+            self.paused_ns += now_ns - self.t_ns - gap;
+            self.t_ns = now_ns - gap;
+        }
         while self.t_ns < now_ns {
             let step = (now_ns - self.t_ns).min(STEP_NS);
             let h = step as f64 * 1e-9;
@@ -359,6 +371,31 @@ mod tests {
         let mut count = [0];
         insn(&mut card, INSN_READ, 5, 0, &mut count).unwrap();
         assert!(card.truth().0[0] > 0.01 && count[0] > 0 && count[0] < 0x80_0000, "{count:?} {:?}", card.truth());
+    }
+
+    #[test]
+    fn with_a_maximum_gap_the_arm_pauses_for_the_rest_of_a_long_one() {
+        // The same 12 V for 10 ms of arm time: in one call, and as five calls 25 ms
+        // apart with a 2 ms cap (the arm sees 2 ms of each, and pauses for 23).
+        let drive = |card: &mut Card| {
+            insn(card, INSN_CONFIG, 5, 0, &mut [0]).unwrap();
+            insn(card, INSN_WRITE, 1, 0, &mut [0x1fff + 4096]).unwrap();
+        };
+        let mut real = Card::new(0, 2.4, 1000.0);
+        drive(&mut real);
+        real.advance(10_000_000);
+        let mut capped = Card::new(0, 2.4, 1000.0);
+        capped.max_gap_ns = Some(2_000_000);
+        drive(&mut capped);
+        for k in 1..=5 {
+            capped.advance(k * 25_000_000);
+        }
+        assert_eq!(capped.paused_ns, 5 * 23_000_000);
+        let (a, b) = (real.truth().0, capped.truth().0);
+        for i in 0..arm::STATES {
+            assert!((a[i] - b[i]).abs() < 1e-12 * a[i].abs().max(1.0), "state {i}: {} vs {}", a[i], b[i]);
+        }
+        assert_eq!(real.paused_ns, 0);
     }
 
     #[test]
