@@ -120,12 +120,15 @@ struct LowPassState<T> {
 pub struct LowPassDifferentiator<T> {
     config: LowPassConfig<T>,
     state: LowPassState<T>,
+    /// The last `dt` and its `alpha`, so that a fixed sample time costs one `expm1` per
+    /// run rather than one per sample (NaN until the first update: no `dt` equals it).
+    last_alpha: (T, T),
 }
 
 impl<T: Real> LowPassDifferentiator<T> {
     /// A differentiator that primes itself on its first sample.
     pub fn new(config: LowPassConfig<T>) -> Self {
-        LowPassDifferentiator { config, state: LowPassState::default() }
+        LowPassDifferentiator { config, state: LowPassState::default(), last_alpha: (T::NAN, T::NAN) }
     }
 
     /// The configuration.
@@ -170,7 +173,10 @@ impl<T: Real> LowPassDifferentiator<T> {
             return self.held(Status::NON_FINITE);
         }
         let difference = (position - self.state.previous_position) / dt;
-        let velocity = self.state.velocity + self.alpha(dt) * (difference - self.state.velocity);
+        if self.last_alpha.0 != dt {
+            self.last_alpha = (dt, self.alpha(dt));
+        }
+        let velocity = self.state.velocity + self.last_alpha.1 * (difference - self.state.velocity);
         if !velocity.is_finite() {
             return self.held(Status::NON_FINITE);
         }
@@ -542,6 +548,21 @@ mod tests {
         assert!((alpha - (1.0 - libm::exp(-TAU * 50.0 * DT))).abs() < 1e-15);
         assert!((alpha - 0.269_597_308_951_354).abs() < 1e-12);
         assert_eq!(low_pass(f64::INFINITY).alpha(DT), 1.0);
+    }
+
+    #[test]
+    fn low_pass_follows_a_changing_sample_time() {
+        // alpha is kept for the last dt; a new dt gets its own.
+        let mut d = low_pass(50.0);
+        d.reset(0.0);
+        let (mut x, mut v) = (0.0, 0.0);
+        for (k, dt) in [1e-3, 1e-3, 2e-3, 1e-3, 5e-4, 5e-4].into_iter().enumerate() {
+            let next = x + 0.3 * (k as f64 + 1.0) * dt;
+            let expected = v + d.alpha(dt) * ((next - x) / dt - v);
+            let got = d.update(next, dt).velocity();
+            assert_eq!(got.to_bits(), expected.to_bits(), "sample {k}");
+            (x, v) = (next, got);
+        }
     }
 
     #[test]
