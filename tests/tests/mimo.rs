@@ -93,10 +93,11 @@ mod consts {
 #[test]
 fn the_arm_with_every_parameter_const_steps_as_with_params() {
     // Its laws are derived with the constants as symbols (fewer operations than folding
-    // them first: tests/../dsl/tests/codegen.rs), their numbers written into the code.
+    // them first: dsl/tests/codegen.rs), their numbers written into the code.
+    use consts::two_link_flexible_arm::Fl;
     let p = arm::Params::<f64>::default();
     let mut with_params = arm::Fl::new(p);
-    let mut with_consts = consts::two_link_flexible_arm::Fl::new(Default::default());
+    let mut with_consts = Fl::new(Default::default());
     let mut rng = Rng(0x5eed);
     for step in 0..2000 {
         let (x, r) = arm_sample(&mut rng);
@@ -112,9 +113,15 @@ fn the_arm_with_every_parameter_const_steps_as_with_params() {
     let file = liectl_dsl::source::SourceFile::new("two_link_consts.lie", consts_text);
     let compiled = liectl_dsl::compile(&file, &Default::default()).unwrap();
     assert!(compiled.analyzed.model.params.is_empty() && compiled.analyzed.model.const_symbols().count() > 10);
-    let c = consts::two_link_flexible_arm::Fl::new(Default::default());
-    use consts::two_link_flexible_arm::Fl;
-    compare(&compiled, "fl", c, Fl::telemetries, Fl::rcond, &mut || arm_sample(&mut rng), 500);
+    compare(
+        &compiled,
+        "fl",
+        Fl::new(Default::default()),
+        Fl::telemetries,
+        Fl::rcond,
+        &mut || arm_sample(&mut rng),
+        500,
+    );
 }
 
 #[test]
