@@ -110,6 +110,9 @@ struct Checker<'a> {
     disturbance_decls: Vec<&'a ast::Decl>,
     output_defs: Vec<(&'a ast::Ident, &'a Expr)>,
     const_values: Vec<Option<Number>>,
+    /// Each `const`'s symbol when they are kept symbolic ([`model_with`]), indexed as
+    /// `const_values` (by definition, not by `model.consts`, which is in checking order).
+    const_symbols: Vec<Option<SymbolId>>,
     let_values: Vec<Option<ExprId>>,
     used: HashSet<String>,
     /// Keep the `const`s as symbols where states may appear ([`model_with`]).
@@ -150,6 +153,7 @@ impl<'a> Checker<'a> {
             disturbance_decls: Vec::new(),
             output_defs: Vec::new(),
             const_values: Vec::new(),
+            const_symbols: Vec::new(),
             let_values: Vec::new(),
             used: HashSet::new(),
             symbolic_consts: false,
@@ -308,8 +312,14 @@ impl<'a> Checker<'a> {
             p.symbol = self.model.exprs.symbol(&p.name);
         }
         if self.symbolic_consts {
+            self.const_symbols = vec![None; self.const_defs.len()];
             for c in &mut self.model.consts {
-                c.symbol = Some(self.model.exprs.symbol(&c.name));
+                let symbol = self.model.exprs.symbol(&c.name);
+                c.symbol = Some(symbol);
+                // (A name defined twice is already an error; its other definition wins.)
+                if let Some(def) = self.defs.get(&c.name).filter(|d| d.kind == Kind::Const) {
+                    self.const_symbols[def.index] = Some(symbol);
+                }
             }
         }
         for (decls, out) in [
@@ -575,9 +585,9 @@ impl<'a> Checker<'a> {
             let const_values = &self.const_values;
             // A constant is its symbol where the expression may vary (it has states), its
             // number in the expressions of numbers (values, bounds).
-            let consts = &self.model.consts;
+            let const_symbols = &self.const_symbols;
             let const_symbol =
-                |i: usize| consts.get(i).and_then(|c| c.symbol).filter(|_| allowed.contains(&Kind::State));
+                |i: usize| const_symbols.get(i).copied().flatten().filter(|_| allowed.contains(&Kind::State));
             let let_values = &self.let_values;
             let used = &mut self.used;
             let mut resolve = |exprs: &mut Exprs, name: &str, span: Span| -> Resolved {
