@@ -1,7 +1,8 @@
 //! Writes what `liectl emit` writes for the paper model into OUT_DIR, so that a test can
 //! compile it (`include!`) with nothing but `liectl-runtime` and compare it with `model!`;
 //! and the same for the two-link arm with every `param` made a `const`, whose laws are
-//! derived with the constants kept as symbols (`liectl_dsl::compile`).
+//! derived with the constants kept as symbols (`liectl_dsl::compile`), with that model's
+//! text beside it.
 
 use liectl_dsl::emit::Float;
 use liectl_dsl::source::SourceFile;
@@ -10,8 +11,11 @@ fn emit(name: &str, text: String, out: &str) {
     let file = SourceFile::new(name, text);
     let compiled = liectl_dsl::compile(&file, &Default::default()).expect("the model compiles");
     let code = liectl_dsl::emit::file(&compiled, &file.name, Some(Float::F64)).expect("valid Rust");
-    let dir = std::path::PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
-    std::fs::write(dir.join(out), code).expect("OUT_DIR is writable");
+    std::fs::write(out_dir().join(out), code).expect("OUT_DIR is writable");
+}
+
+fn out_dir() -> std::path::PathBuf {
+    std::path::PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"))
 }
 
 fn main() {
@@ -23,5 +27,7 @@ fn main() {
     emit("examples/flexible_joint.lie", text, "flexible_joint_emitted.rs");
     let text = std::fs::read_to_string(arm).expect("the two-link arm");
     let consts: String = text.lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect();
+    // The model too, for the test that runs the interpreter on it.
+    std::fs::write(out_dir().join("two_link_consts.lie"), &consts).expect("OUT_DIR is writable");
     emit("examples/two_link_flexible_arm.lie (every param a const)", consts, "two_link_consts_emitted.rs");
 }

@@ -43,11 +43,6 @@ fn mimo_model_code() {
     insta::assert_snapshot!("two_masses_f64", code);
 }
 
-/// Operations per step after CSE of the paper's five laws (what `liectl emit` prints and
-/// `docs/performance.md` reports): with runtime-tunable `param`s (per step, and once when
-/// they are set) and with every parameter a `const` (folded). The issue's comparison is
-/// the FL law: SymPy, SymForce and CasADi at 30, 32 and 29 folded, 55, 49 and 52 with
-/// symbolic parameters.
 /// Each controller's operations per step and once when the parameters are set, for a
 /// model's text.
 fn operation_counts(text: &str) -> Vec<(String, usize, usize)> {
@@ -70,6 +65,11 @@ fn all_const(text: &str) -> String {
     text.lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect()
 }
 
+/// Operations per step after CSE of the paper's five laws (what `liectl emit` prints and
+/// `docs/performance.md` reports): with runtime-tunable `param`s (per step, and once when
+/// they are set) and with every parameter a `const` (folded). The issue's comparison is
+/// the FL law: SymPy, SymForce and CasADi at 30, 32 and 29 folded, 55, 49 and 52 with
+/// symbolic parameters.
 #[test]
 fn paper_laws_operation_counts() {
     let text = common::load(&common::examples_dir().join("flexible_joint.lie")).text;
@@ -131,4 +131,23 @@ fn symbolic_constants_are_symbols_only_where_the_model_varies() {
             assert!(model.fixed_symbols().contains(&s));
         }
     }
+}
+
+/// A constant defined from a later one is checked after it (`model.consts` is in that
+/// order); each name still resolves to its own symbol and value.
+#[test]
+fn symbolic_constants_keep_their_names_in_any_order() {
+    let text = "model c\nconst a = 2*b\nconst b = 3\nstate x\ninput u\n\
+                der(x) = -a*x + b*u\noutput y = x\ncontroller fl : fl { poly = s + 1 }\n";
+    let file = liectl_dsl::source::SourceFile::new("c.lie", text);
+    let analyzed = liectl_dsl::analyze_with(&file, &Default::default(), true).expect("valid");
+    let model = &analyzed.model;
+    let values = model.default_symbol_values();
+    let program = model.exprs.program(&[model.f[0], model.g[0][0]]);
+    let x = model.states[0].symbol.0 as usize;
+    let mut symbols = values.clone();
+    symbols[x] = 1.0;
+    let mut out = [0.0; 2];
+    program.eval_into(&symbols, &mut Vec::new(), &mut out);
+    assert_eq!(out, [-6.0, 3.0], "f = {}, g = {}", model.exprs.print(model.f[0]), model.exprs.print(model.g[0][0]));
 }

@@ -108,8 +108,7 @@ fn the_arm_with_every_parameter_const_steps_as_with_params() {
         }
     }
     // And the interpreter, which reads the constants' values from the model, agrees.
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/two_link_flexible_arm.lie"));
-    let consts_text: String = text.unwrap().lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect();
+    let consts_text = std::fs::read_to_string(concat!(env!("OUT_DIR"), "/two_link_consts.lie")).unwrap();
     let file = liectl_dsl::source::SourceFile::new("two_link_consts.lie", consts_text);
     let compiled = liectl_dsl::compile(&file, &Default::default()).unwrap();
     assert!(compiled.analyzed.model.params.is_empty() && compiled.analyzed.model.const_symbols().count() > 10);

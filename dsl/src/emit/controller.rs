@@ -459,7 +459,7 @@ fn controller_docs(compiled: &Compiled, c: &ControllerIr) -> Vec<String> {
 /// What the hoisted work depends on: "parameters", "constants" (kept as symbols), or both.
 fn fixed_words(model: &crate::model::Model) -> &'static str {
     match (model.params.is_empty(), model.const_symbols().next().is_none()) {
-        (false, true) | (true, true) => "parameters",
+        (_, true) => "parameters",
         (true, false) => "constants",
         (false, false) => "parameters and constants",
     }
