@@ -5,6 +5,7 @@
 //! channels with a 4x4 one.
 
 liectl_runtime::model!("../examples/flexible_joint.lie");
+liectl_runtime::model!("../examples/flexible_joint_pendulum.lie");
 liectl_runtime::model!("../examples/two_link_flexible_arm.lie");
 liectl_runtime::model!("models/two_masses.lie");
 liectl_runtime::model!("models/four_channels.lie");

@@ -20,6 +20,8 @@ pub struct ModelIr {
     pub dynamics: Program,
     /// The same with the disturbances as symbols, when the model has any.
     pub dynamics_with_disturbances: Option<Program>,
+    /// f and g as the simulator integrates them (parameter-only work grouped).
+    pub plant: PlantProgram,
     /// h(x), one output per model output.
     pub output: Program,
     /// L_f^k h for k = 0..=r_i of each output in turn (the reference's layout), then the
@@ -105,6 +107,7 @@ pub fn lower(model: &mut Model, analysis: &Analysis, controllers: &[Controller])
     ModelIr {
         dynamics,
         dynamics_with_disturbances,
+        plant: plant_program(model),
         output,
         lie,
         ref_len,
@@ -112,6 +115,47 @@ pub fn lower(model: &mut Model, analysis: &Analysis, controllers: &[Controller])
         reference_symbols,
         integral_symbols,
     }
+}
+
+/// A plant's `f` and `g`, disturbances included, lowered for integration: one program
+/// whose outputs are
+///
+/// ```text
+/// [f_0, ..., f_(n-1), g_0,0, ..., g_0,(n-1), g_1,0, ...]      (g_j,i at n + n j + i)
+/// ```
+///
+/// lowered knowing that only the states and the disturbances vary, so that its products
+/// and sums group their parameter-only parts (`ks/Jb * theta2`), which run once per
+/// parameter change. x' = f + g u is finished outside the program, from `input_terms`:
+/// the simulator's interpreted plant and the generated `Plant` both sum
+/// `f_i + g_i,j u_j` over those terms in this order, so they compute the same bits.
+#[derive(Clone, Debug)]
+pub struct PlantProgram {
+    pub program: Program,
+    /// The symbols that vary: the states, then the disturbances.
+    pub varying: Vec<SymbolId>,
+    /// `(i, j)` for each entry g_j,i that is not the constant 0, by i then j (`f_i + 0 u_j`
+    /// is `f_i` for every finite input).
+    pub input_terms: Vec<(usize, usize)>,
+}
+
+/// [`PlantProgram`] of `model`.
+pub fn plant_program(model: &Model) -> PlantProgram {
+    let n = model.states.len();
+    let mut roots: Vec<ExprId> = model.f.clone();
+    for gj in &model.g {
+        roots.extend_from_slice(gj);
+    }
+    let varying: Vec<SymbolId> =
+        model.states.iter().map(|s| s.symbol).chain(model.disturbances.iter().map(|d| d.symbol)).collect();
+    let mut builder = Builder::with_fixed(&model.exprs, varying.clone());
+    let outputs = roots.iter().map(|&r| builder.lower(r)).collect();
+    let program = builder.finish(outputs);
+    let input_terms = (0..n)
+        .flat_map(|i| (0..model.g.len()).map(move |j| (i, j)))
+        .filter(|&(i, j)| !model.exprs.is_zero(model.g[j][i]))
+        .collect();
+    PlantProgram { program, varying, input_terms }
 }
 
 /// One output's part of a law: its name in comments (`h` for a one-output model), its

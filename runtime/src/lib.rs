@@ -16,6 +16,7 @@
 //! | [`sensor`] | quadrature encoder unwrapping and quantization, DAC model, [`saturate`] |
 //! | [`integrator`] | integral states with conditional-integration anti-windup |
 //! | [`isi`] | [`Isi`], the paper's quadratic error index, eq. (20) |
+//! | [`plant`] | [`Dynamics`], x' = f + g u as a generated `Plant` implements it, and classic RK4 over it |
 //!
 //! **Architecture Invariant:** the crate is `#![no_std]` without `alloc`,
 //! and its only dependency is `libm`, so it builds for
@@ -38,6 +39,7 @@ pub mod decoupling;
 pub mod estimator;
 pub mod integrator;
 pub mod isi;
+pub mod plant;
 pub mod real;
 pub mod sensor;
 pub mod status;
@@ -53,6 +55,7 @@ pub use integrator::{Integrator, IntegratorConfig, Rule, Saturation};
 pub use isi::Isi;
 /// Compiles a `.lie` model into a module of step functions (see `liectl_macros::model`).
 pub use liectl_macros::model;
+pub use plant::Dynamics;
 pub use real::{Real, math};
 pub use sensor::{Dac, Encoder, EncoderConfig, saturate, saturate_with_status};
 pub use status::Status;

@@ -1,16 +1,17 @@
 //! The paper's experiment (`examples/scenarios/paper.toml`: 18 s, 1 ms sampling, RK4 at 10
 //! substeps, 4000-count encoders) per controller, as `liectl sim` runs it (the controller
-//! interpreted) and with the controller's `model!`-generated code. The plant is the
-//! interpreted model either way. One iteration is the whole 18 s run; simulated seconds
-//! per wall second is 18 s over the time shown (docs/performance.md).
+//! and the plant interpreted), with the controller's `model!`-generated code on the
+//! interpreted plant, and all generated (the controller and the plant, the generated
+//! path). One iteration is the whole 18 s run; simulated seconds per wall second is 18 s
+//! over the time shown (docs/performance.md).
 //!
 //! ```text
 //! cargo bench -p liectl-targets --bench sim
 //! ```
 
 use liectl_dsl::source::SourceFile;
-use liectl_targets::interpret::{Generated, Interpreted};
-use liectl_targets::sim::{SimController, Simulation};
+use liectl_targets::interpret::{Generated, GeneratedPlant, Interpreted};
+use liectl_targets::sim::{NativePlant, SimController, Simulation};
 use std::path::Path;
 
 liectl_runtime::model!("../examples/flexible_joint.lie");
@@ -44,6 +45,12 @@ fn generated(name: &str) -> Box<dyn SimController> {
     }
 }
 
+/// The model's generated `Plant`, integrated natively.
+fn generated_plant() -> Box<dyn NativePlant> {
+    let plant = flexible_joint::Plant::new(flexible_joint::Params::<f64>::default());
+    Box::new(GeneratedPlant::<_, 4, 1, 0> { plant })
+}
+
 /// The 18 s run with the interpreted controller (what `liectl sim` does).
 #[divan::bench(args = CONTROLLERS, sample_count = 10, sample_size = 1)]
 fn interpreted(bencher: divan::Bencher, name: &str) {
@@ -58,6 +65,27 @@ fn generated_code(bencher: divan::Bencher, name: &str) {
     let (_, sim) = setup();
     let mut controller = generated(name);
     bencher.bench_local(|| divan::black_box(sim.run(controller.as_mut()).summary.isi));
+}
+
+/// The 18 s run with the controller's and the plant's generated code.
+#[divan::bench(args = CONTROLLERS, sample_count = 10, sample_size = 1)]
+fn generated_code_and_plant(bencher: divan::Bencher, name: &str) {
+    let (_, sim) = setup();
+    let (mut controller, mut plant) = (generated(name), generated_plant());
+    bencher.bench_local(|| divan::black_box(sim.run_native(controller.as_mut(), plant.as_mut()).summary.isi));
+}
+
+/// The five runs all generated (controllers and plant), side by side on the machine's
+/// cores (`Simulation::run_all_native`). The model is compiled by `model!`, at build time.
+#[divan::bench(sample_count = 10, sample_size = 1)]
+fn all_five_generated_on_every_core(bencher: divan::Bencher) {
+    let (_, sim) = setup();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    bencher.bench_local(|| {
+        let mut runs: Vec<_> = CONTROLLERS.iter().map(|name| (generated(name), generated_plant())).collect();
+        let traces = sim.run_all_native(&mut runs, cores);
+        divan::black_box(traces.iter().map(|t| t.summary.isi).sum::<f64>())
+    });
 }
 
 /// The plant alone: the 18 s run with u = 0 (18,000 samples of 10 RK4 steps, 720,000

@@ -4,6 +4,7 @@
 
 use liectl_runtime::Controller;
 use liectl_tests::flexible_joint as fj;
+use liectl_tests::flexible_joint_pendulum as pendulum;
 use liectl_tests::two_link_flexible_arm as arm;
 use liectl_tests::two_masses as masses;
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -86,6 +87,25 @@ fn run_mimo<C: Controller<f64, N, 2, R>, const N: usize, const R: usize>(mut c: 
     after - before
 }
 
+/// Called from [`no_step_allocates`]: 10,000 samples of the generated plants' RK4 (10
+/// substeps each), the paper arm's and the pendulum plant's with its disturbances.
+fn no_plant_step_allocates() {
+    use liectl_runtime::Dynamics;
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let arm = fj::Plant::new(fj::Params::<f64>::default());
+    let pendulum = pendulum::Plant::new(pendulum::Params::<f64>::default());
+    let (mut x, mut z) = ([0.1, 0.0, -0.05, 0.0], [0.0; 4]);
+    for k in 0..10_000 {
+        let t = k as f64 * 1e-3;
+        let u = [2.0 * (3.0 * t).sin()];
+        arm.advance(t, 1e-3, 10, &mut x, &u, |_| []);
+        pendulum.advance(t, 1e-3, 10, &mut z, &u, |s: f64| [s.sin(), s.cos(), -s.sin()]);
+    }
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert!(x.iter().chain(&z).all(|v| v.is_finite()) && x != [0.1, 0.0, -0.05, 0.0], "{x:?} {z:?}");
+    assert_eq!(after - before, 0, "plants");
+}
+
 /// Called from [`no_step_allocates`]: the counter is global, so the counted runs must not
 /// overlap another test's allocations.
 fn no_mimo_step_allocates() {
@@ -108,6 +128,7 @@ fn no_step_allocates() {
     assert_eq!(run(fj::Ism::new(p)), 0, "ism");
     assert_eq!(run(fj::Pid::new(p)), 0, "pid");
     no_mimo_step_allocates();
+    no_plant_step_allocates();
     // The counter counts: a Vec allocates.
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let v = std::hint::black_box(vec![1u8; 10]);

@@ -26,27 +26,11 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     }
     // Parameter-only work is done once, in `new` and `set_params`, not at every step.
     let params: std::collections::HashSet<_> = model.fixed_symbols().into_iter().collect();
-    let invariant = c.program.invariant_instructions(|s| params.contains(&s));
-    let variant: Vec<bool> = invariant.iter().map(|i| !i).collect();
-    let mut needed = vec![false; invariant.len()];
-    for (i, op) in c.program.instructions.iter().enumerate() {
-        if variant[i] {
-            for o in op.operands() {
-                if let crate::sym::Operand::Temp(t) = o {
-                    needed[t as usize] |= invariant[t as usize];
-                }
-            }
-        }
-    }
-    for o in &c.program.outputs {
-        if let crate::sym::Operand::Temp(t) = *o {
-            needed[t as usize] |= invariant[t as usize];
-        }
-    }
-    let derived: Vec<_> = (0..needed.len()).filter(|&i| needed[i]).map(|i| names::temp(i as u32)).collect();
+    let hoisted = program::Hoisted::new(&c.program, |s| params.contains(&s));
+    let (invariant, variant, derived) = (&hoisted.invariant, &hoisted.variant, &hoisted.derived);
     let derived_len = proc_macro2::Literal::usize_unsuffixed(derived.len());
-    let step_operations = variant.iter().filter(|v| **v).count();
-    let derive_operations = invariant.iter().filter(|v| **v).count();
+    let step_operations = hoisted.variant_count();
+    let derive_operations = hoisted.invariant_count();
     let mut step_comments = HashMap::new();
     let mut derive_comments = HashMap::new();
     if mode == Mode::Emit {
@@ -75,8 +59,8 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
             }
         }
     }
-    let body = program::statements(exprs, &c.program, &scope, &step_comments, &variant);
-    let derive_body = program::statements(exprs, &c.program, &scope, &derive_comments, &invariant);
+    let body = program::statements(exprs, &c.program, &scope, &step_comments, variant);
+    let derive_body = program::statements(exprs, &c.program, &scope, &derive_comments, invariant);
     let o: Vec<TokenStream> = c.program.outputs.iter().map(|&x| scope.operand(exprs, x)).collect();
     let (finish, sigma) = if mimo { finish_mimo(c, &o, m) } else { finish_siso(c, &o) };
     let state_bind = {
@@ -457,7 +441,7 @@ fn controller_docs(compiled: &Compiled, c: &ControllerIr) -> Vec<String> {
 }
 
 /// What the hoisted work depends on: "parameters", "constants" (kept as symbols), or both.
-fn fixed_words(model: &crate::model::Model) -> &'static str {
+pub(super) fn fixed_words(model: &crate::model::Model) -> &'static str {
     match (model.params.is_empty(), model.const_symbols().next().is_none()) {
         (_, true) => "parameters",
         (true, false) => "constants",

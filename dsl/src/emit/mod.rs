@@ -7,6 +7,7 @@
 
 mod controller;
 pub mod names;
+mod plant;
 mod program;
 
 use crate::Compiled;
@@ -131,6 +132,7 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
         }
     });
 
+    let plant = plant::plant(compiled, &base, mode);
     let controllers: Vec<TokenStream> =
         ir.controllers.iter().map(|c| controller::controller(compiled, c, &base, mode)).collect();
     let float_alias = float.map(|f| {
@@ -200,6 +202,8 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
             }
 
             #with_disturbances
+
+            #plant
 
             /// The outputs h(x).
             pub fn output<T: ::liectl_runtime::Real>(p: &Params<T>, x: &[T; STATES]) -> [T; OUTPUTS] {

@@ -34,6 +34,45 @@ impl Scope {
     }
 }
 
+/// A program split for a struct that keeps its fixed work: the instructions that read
+/// only fixed symbols run once (`derive`, when the parameters are set), the others at
+/// every call; `derived` are the fixed results the others (or the outputs) read.
+pub struct Hoisted {
+    pub invariant: Vec<bool>,
+    pub variant: Vec<bool>,
+    pub derived: Vec<proc_macro2::Ident>,
+}
+
+impl Hoisted {
+    pub fn new(program: &Program, fixed: impl Fn(SymbolId) -> bool) -> Hoisted {
+        let invariant = program.invariant_instructions(fixed);
+        let variant: Vec<bool> = invariant.iter().map(|i| !i).collect();
+        let mut needed = vec![false; invariant.len()];
+        let mut need = |o: Operand| {
+            if let Operand::Temp(t) = o {
+                needed[t as usize] |= invariant[t as usize];
+            }
+        };
+        for (i, op) in program.instructions.iter().enumerate() {
+            if variant[i] {
+                op.operands().into_iter().for_each(&mut need);
+            }
+        }
+        program.outputs.iter().copied().for_each(&mut need);
+        let derived = (0..needed.len()).filter(|&i| needed[i]).map(|i| names::temp(i as u32)).collect();
+        Hoisted { invariant, variant, derived }
+    }
+
+    /// Operations per call (the rest run once).
+    pub fn variant_count(&self) -> usize {
+        self.variant.iter().filter(|v| **v).count()
+    }
+
+    pub fn invariant_count(&self) -> usize {
+        self.invariant.iter().filter(|v| **v).count()
+    }
+}
+
 /// A numeric constant as `T::from_f64(...)` (exact to f64; rustc folds the conversion).
 pub fn constant(n: Number) -> TokenStream {
     let v = n.to_f64();

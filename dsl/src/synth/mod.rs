@@ -129,14 +129,38 @@ pub fn controllers(
     diags: &mut Diagnostics,
 ) -> Vec<Controller> {
     let blocks = model.controllers.clone();
-    let mut out = Vec::new();
+    let mut out: Vec<Controller> = Vec::new();
     for block in &blocks {
-        if let Some(c) = controller(model, analysis, block, file_text, diags) {
-            out.push(c);
+        let Some(c) = controller(model, analysis, block, file_text, diags) else { continue };
+        // Each controller is a type of the generated module, named from the block.
+        // error: the controller `plant` would be the generated type `Plant`, which is already a type of every generated module
+        let taken = if MODULE_TYPES.contains(&c.type_name.as_str()) {
+            Some(("a type of every generated module".to_string(), None))
+        } else {
+            out.iter().find(|other| other.type_name == c.type_name).map(|other| {
+                let name = blocks.iter().find(|b| b.name.name == other.name).map(|b| b.name.span);
+                (format!("the type of the controller `{}`", other.name), name)
+            })
+        };
+        if let Some((what, other)) = taken {
+            let mut d = Diagnostic::error(format!(
+                "the controller `{}` would be the generated type `{}`, which is already {what}",
+                c.name, c.type_name
+            ))
+            .at(block.name.span, "this name");
+            if let Some(span) = other {
+                d = d.also(span, "that controller");
+            }
+            diags.push(d.help("rename the controller: its type is its name in UpperCamelCase"));
+            continue;
         }
+        out.push(c);
     }
     out
 }
+
+/// The types every generated module has besides its controllers'.
+const MODULE_TYPES: &[&str] = &["Params", "Lie", "Plant", "Float"];
 
 fn controller(
     model: &mut Model,

@@ -32,7 +32,7 @@ pub mod sensing;
 
 pub use controller::{SimController, ZERO, ZeroController, controller_names, controllers_for};
 pub use plant::Plant;
-pub use run::{Simulation, Summary, Trace};
+pub use run::{NativePlant, NativeRun, Simulation, Summary, Trace};
 pub use scenario::Scenario;
 
 use liectl_dsl::diag::{self, Diagnostic};

@@ -28,6 +28,7 @@
 //! files and the stage vectors are kept), so the simulator's inner loop runs
 //! allocation-free.
 
+use liectl_dsl::ir::PlantProgram;
 use liectl_dsl::model::Model;
 use liectl_dsl::sym::{Builder, ExprId, SymbolId, Tape};
 
@@ -78,25 +79,18 @@ impl Plant {
     /// overridden by `params` (name, value); unknown names are the caller's to reject.
     pub fn new(model: &Model, params: &[(String, f64)]) -> Plant {
         let n = model.states.len();
-        let mut roots: Vec<ExprId> = model.f.clone();
-        for gj in &model.g {
-            roots.extend_from_slice(gj);
-        }
+        // Lowered knowing that only the states and disturbances vary (the inputs are not in
+        // the program: x' = f + g u is finished here), so the fixed work (`ks/Jb`, the
+        // whole of a constant `g`) runs once; the generated `Plant` runs the same program.
+        let PlantProgram { program, varying: varying_symbols, input_terms } = liectl_dsl::ir::plant_program(model);
         let state_symbols: Vec<SymbolId> = model.states.iter().map(|s| s.symbol).collect();
         let disturbance_symbols: Vec<SymbolId> = model.disturbances.iter().map(|d| d.symbol).collect();
-        // Everything but the states and disturbances is fixed over a run (the inputs are
-        // not in the program: x' = f + g u is finished here). Lowered with that known,
-        // products and sums group their fixed parts (`ks/Jb * theta2`, not
-        // `(ks*theta2)/Jb`), which the tape then computes once.
-        let varying_symbols: Vec<SymbolId> = state_symbols.iter().chain(&disturbance_symbols).copied().collect();
-        let lower = |roots: &[ExprId]| {
-            let mut builder = Builder::with_fixed(&model.exprs, varying_symbols.clone());
-            let outputs = roots.iter().map(|&r| builder.lower(r)).collect();
-            builder.finish(outputs)
-        };
-        let program = lower(&roots);
         let outputs: Vec<ExprId> = model.outputs.iter().map(|o| o.expr).collect();
-        let output_program = lower(&outputs);
+        let output_program = {
+            let mut builder = Builder::with_fixed(&model.exprs, varying_symbols.clone());
+            let roots = outputs.iter().map(|&r| builder.lower(r)).collect();
+            builder.finish(roots)
+        };
         let mut symbols = model.default_symbol_values();
         for (name, value) in params {
             if let Some(p) = model.param(name) {
@@ -117,11 +111,7 @@ impl Plant {
             r
         };
         let out = tape.output_registers();
-        let input_terms = (0..n)
-            .flat_map(|i| (0..model.g.len()).map(move |j| (i, j)))
-            .filter(|&(i, j)| !model.exprs.is_zero(model.g[j][i]))
-            .map(|(i, j)| (i, out[n + n * j + i] as usize, j))
-            .collect();
+        let input_terms = input_terms.iter().map(|&(i, j)| (i, out[n + n * j + i] as usize, j)).collect();
         Plant {
             states: n,
             inputs: model.inputs.len(),

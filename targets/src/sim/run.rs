@@ -237,19 +237,76 @@ impl Simulation {
     }
 
     /// `L` runs in lockstep: each sample, every run still going samples and steps its
-    /// controller, then all the plants advance together as lanes. A run whose plant state
-    /// stops being finite stops there (its lane keeps being computed, unread); the loop
-    /// ends when every run has.
+    /// controller, then all the plants advance together as lanes.
     fn run_lockstep<const L: usize>(&self, controllers: &mut [&mut dyn SimController]) -> Vec<Trace> {
         let sc = &self.scenario;
-        let mut plant = self.plant.clone();
-        let mut group = plant.lanes::<L>();
-        let mut lanes: Vec<Lane> = controllers.iter_mut().map(|c| Lane::start(self, &mut **c)).collect();
-        let (n, m) = (plant.states(), plant.inputs());
+        let mut group = self.plant.lanes::<L>();
+        let (n, m) = (self.plant.states(), self.plant.inputs());
         let mut x = vec![[0.0; L]; n];
         let mut u = vec![[0.0; L]; m];
-        let mut buffer = [0.0f64; DISTURBANCE_BUFFER];
-        let mut disturbance = |t: f64, d: &mut [f64]| write_disturbances(sc, &mut buffer, t, d);
+        self.drive(controllers, |plant, lanes, t, disturbances| {
+            for (l, lane) in lanes.iter().enumerate() {
+                (0..n).for_each(|i| x[i][l] = lane.x[i]);
+                (0..m).for_each(|j| u[j][l] = lane.u_plant[j]);
+            }
+            let mut d = |t: f64, d: &mut [f64]| disturbances.write(t, d);
+            plant.advance_lanes(&mut group, t, sc.sample_time, sc.substeps, &mut x, &u, &mut d);
+            for (l, lane) in lanes.iter_mut().enumerate().filter(|(_, l)| !l.stopped) {
+                (0..n).for_each(|i| lane.x[i] = x[i][l]);
+            }
+        })
+    }
+
+    /// Runs the scenario with `controller` on a plant integrated by `plant` (a `model!`
+    /// module's `Plant`, [`GeneratedPlant`](crate::interpret::GeneratedPlant)) instead of
+    /// the interpreted model; the outputs y = h(x) are still the interpreted model's.
+    pub fn run_native(&self, controller: &mut dyn SimController, plant: &mut dyn NativePlant) -> Trace {
+        let sc = &self.scenario;
+        let mut traces = self.drive(&mut [controller], |_, lanes, t, disturbances| {
+            let lane = &mut lanes[0];
+            let mut d = |t: f64, d: &mut [f64]| disturbances.write(t, d);
+            plant.advance(t, sc.sample_time, sc.substeps, &mut lane.x, &lane.u_plant, &mut d);
+        });
+        traces.pop().expect("one run, one trace")
+    }
+
+    /// [`run_native`](Self::run_native) for each `(controller, plant)` pair, on up to
+    /// `threads` cores side by side (each core runs its share one after the other).
+    pub fn run_all_native(&self, runs: &mut [NativeRun], threads: usize) -> Vec<Trace> {
+        let threads = threads.clamp(1, runs.len().max(1));
+        let per_thread = runs.len().div_ceil(threads).max(1);
+        let mut traces: Vec<Trace> = Vec::with_capacity(runs.len());
+        std::thread::scope(|scope| {
+            let workers: Vec<_> = runs
+                .chunks_mut(per_thread)
+                .map(|chunk| {
+                    scope.spawn(move || {
+                        chunk.iter_mut().map(|(c, p)| self.run_native(c.as_mut(), p.as_mut())).collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            for w in workers {
+                traces.extend(w.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+            }
+        });
+        traces
+    }
+
+    /// The sampled loop around a way to advance the plants: each sample, every run still
+    /// going samples and steps its controller; then `advance(plant, lanes, t, d)` moves
+    /// every lane's `x` from `t` to `t + dt` under its `u_plant` (`plant` is the
+    /// interpreted one, whose outputs the samples record; `d` gives the disturbances at a
+    /// time). A run whose plant state stops being finite stops there (its lane keeps
+    /// being advanced, unread); the loop ends when every run has.
+    fn drive(
+        &self,
+        controllers: &mut [&mut dyn SimController],
+        mut advance: impl FnMut(&mut Plant, &mut [Lane], f64, &mut Disturbances),
+    ) -> Vec<Trace> {
+        let sc = &self.scenario;
+        let mut plant = self.plant.clone();
+        let mut lanes: Vec<Lane> = controllers.iter_mut().map(|c| Lane::start(self, &mut **c)).collect();
+        let mut disturbances = Disturbances { scenario: sc, buffer: [0.0; DISTURBANCE_BUFFER] };
         for k in 0..=sc.samples {
             for lane in lanes.iter_mut().filter(|l| !l.stopped) {
                 lane.sample(self, &mut plant, k);
@@ -257,19 +314,32 @@ impl Simulation {
             if k == sc.samples || lanes.iter().all(|l| l.stopped) {
                 break;
             }
-            for (l, lane) in lanes.iter().enumerate() {
-                (0..n).for_each(|i| x[i][l] = lane.x[i]);
-                (0..m).for_each(|j| u[j][l] = lane.u_plant[j]);
-            }
             let t = k as f64 * sc.sample_time;
-            plant.advance_lanes(&mut group, t, sc.sample_time, sc.substeps, &mut x, &u, &mut disturbance);
-            for (l, lane) in lanes.iter_mut().enumerate().filter(|(_, l)| !l.stopped) {
-                (0..n).for_each(|i| lane.x[i] = x[i][l]);
+            advance(&mut plant, &mut lanes, t, &mut disturbances);
+            for lane in lanes.iter_mut().filter(|l| !l.stopped) {
                 lane.advanced(t + sc.sample_time);
             }
         }
         lanes.into_iter().map(|l| l.finish(self)).collect()
     }
+}
+
+/// A controller and the plant it runs on, for [`Simulation::run_all_native`].
+pub type NativeRun = (Box<dyn SimController>, Box<dyn NativePlant>);
+
+/// A plant that integrates itself (the generated-code path of the simulator).
+pub trait NativePlant: Send {
+    /// `substeps` RK4 steps over `[t, t + dt]` of the plant's state `x` (plant order),
+    /// `u` held; `d(time, out)` writes the disturbances at a stage time.
+    fn advance(
+        &mut self,
+        t: f64,
+        dt: f64,
+        substeps: usize,
+        x: &mut [f64],
+        u: &[f64],
+        d: &mut dyn FnMut(f64, &mut [f64]),
+    );
 }
 
 /// The most runs [`Simulation::run_all`] integrates in lockstep on one thread.
@@ -278,13 +348,21 @@ pub const MAX_LANES: usize = 4;
 /// Room for one disturbance profile's values (a value and its derivatives).
 const DISTURBANCE_BUFFER: usize = 2 * liectl_runtime::trajectory::MAX_SMOOTHNESS + 2;
 
-/// Writes every disturbance at time `t` into `d` (by plant disturbance index).
-fn write_disturbances(sc: &Scenario, buffer: &mut [f64; DISTURBANCE_BUFFER], t: f64, d: &mut [f64]) {
-    for drive in &sc.disturbances {
-        let out = &mut buffer[..drive.targets.len()];
-        drive.profile.eval(t, out);
-        for (&target, &v) in drive.targets.iter().zip(out.iter()) {
-            d[target] = v;
+/// The scenario's disturbance profiles, evaluated into plant order.
+struct Disturbances<'s> {
+    scenario: &'s Scenario,
+    buffer: [f64; DISTURBANCE_BUFFER],
+}
+
+impl Disturbances<'_> {
+    /// Writes every disturbance at time `t` into `d` (by plant disturbance index).
+    fn write(&mut self, t: f64, d: &mut [f64]) {
+        for drive in &self.scenario.disturbances {
+            let out = &mut self.buffer[..drive.targets.len()];
+            drive.profile.eval(t, out);
+            for (&target, &v) in drive.targets.iter().zip(out.iter()) {
+                d[target] = v;
+            }
         }
     }
 }
