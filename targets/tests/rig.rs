@@ -1,7 +1,8 @@
 //! `liectl run` end to end through the real, unchanged libcomedi: without a card (exit 1,
 //! errno 2), and hardware in the loop with the `liectl-s626-fixture` preloaded, which
 //! answers libcomedi's `open`/`ioctl`/`close` as the s626 driver does and integrates the
-//! paper's arm in real time. Needs `libcomedi0` (scripts/test.sh installs it): a missing
+//! paper's arm in real time: tracking, and 0 V at the end, on Ctrl-C, on an injected
+//! encoder jump and on a panic. Needs `libcomedi0` (scripts/test.sh installs it): a missing
 //! library fails these tests, it does not skip them.
 //!
 //! Lateness on a shared virtual machine stalls for milliseconds now and then, so the rig
@@ -218,6 +219,126 @@ fn ctrl_c_stops_the_run_at_0_volts() {
     assert_eq!(log_value(&log, "dac_codes"), "8191 0 0 0", "{log}");
     let (_, rows) = csv_columns(&csv);
     assert!((300..3001).contains(&rows.len()), "{} rows", rows.len());
+}
+
+/// The fixture's counter 1 (theta2, the loop's encoder 1) jumps by 400 counts 1 s after
+/// the device opens, in the move (0.5 to 1.1 s), while the DAC is driven: more than the
+/// rig's default `max_jump_counts` (a quarter of 1000). The loop must trip at the first
+/// sample that reads it, name the fault with that sample and time, write 0 V, stop there
+/// and exit 1; the CSV is still written and ends at that sample. The arm is paused over
+/// long gaps, as in the tracking test, so that a host stall cannot make a jump of its own.
+#[test]
+fn an_encoder_jump_trips_the_run_to_0_volts_and_ends_it_there() {
+    let (mut command, csv, log) = preloaded_run("jump");
+    command
+        .env("LIECTL_S626_MAX_GAP_MS", "2")
+        .env("LIECTL_S626_JUMP_AT_MS", "1000")
+        .env("LIECTL_S626_JUMP_CHANNEL", "1")
+        .env("LIECTL_S626_JUMP_COUNTS", "400");
+    let out = command.output().unwrap();
+    require_libcomedi(&out);
+    // `liectl run` exits 1 for a run that did not complete (docs/rig.md, `Report::completed`).
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+
+    // The fault line: the reason, the sample k and t = k dt, the sample's flags.
+    let fault = stdout.lines().find_map(|l| l.strip_prefix("fault          ")).expect("a fault line");
+    let rest = fault.strip_prefix("EncoderJump { encoder: 1 } at sample ").unwrap_or_else(|| panic!("{stdout}"));
+    let (sample, rest) = rest.split_once(" (t = ").unwrap();
+    let (time, flags) = rest.split_once(" s): ").unwrap();
+    let (sample, time): (usize, f64) = (sample.parse().unwrap(), time.parse().unwrap());
+    assert!(flags.split(" | ").any(|f| f == "ENCODER_JUMP"), "{fault}");
+    assert_eq!(format!("{time:.3}"), format!("{:.3}", sample as f64 * 1e-3), "{fault}");
+    // In the move; before 1 s, since the loop's time k dt starts after the device opened.
+    assert!((0.5..1.0).contains(&time), "{fault}");
+    assert!(stdout.contains(&format!("samples        {} of 3001", sample + 1)), "{stdout}");
+    assert!(stdout.contains("final codes    8191 (zero 8191)"), "{stdout}");
+
+    // The card's last code is the driver's 0 V.
+    let log = std::fs::read_to_string(&log).expect("the fixture's log");
+    assert_eq!(log_value(&log, "dac_codes"), "8191 0 0 0", "{log}");
+
+    // The CSV: rows up to the fault sample and no further; the jump is in theta2 alone, as
+    // the fixture injected it; the DAC was driven up to that sample and written 0 V at it.
+    let (header, rows) = csv_columns(&csv);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no `{name}` in {header:?}"));
+    let (t, v, code, status) = (col("t"), col("V"), col("V_code"), col("status"));
+    assert_eq!(rows.len(), sample + 1);
+    let (last, before) = (&rows[sample], &rows[sample - 1]);
+    assert!((last[t].parse::<f64>().unwrap() - time).abs() < 1e-9, "{last:?}");
+    assert!(last[status].split('|').any(|f| f == "ENCODER_JUMP"), "{last:?}");
+    assert!(rows[..sample].iter().all(|r| !r[status].contains("ENCODER_JUMP")));
+    let step = |name: &str| last[col(name)].parse::<f64>().unwrap() - before[col(name)].parse::<f64>().unwrap();
+    let jump = 400.0 * std::f64::consts::TAU / 1000.0;
+    assert!((step("theta2") - jump).abs() < 0.05 && step("theta1").abs() < 0.05, "{before:?}\n{last:?}");
+    assert_ne!(before[code], "8191", "the DAC was not driven before the fault: {before:?}");
+    assert_eq!((last[v].parse::<f64>().unwrap(), last[code].as_str()), (0.0, "8191"), "{last:?}");
+}
+
+/// Which part a run of `a_panic_with_the_card_open_leaves_0_volts` plays: set, the child
+/// that panics with the card open; unset, the parent that runs it under the fixture.
+const PANIC_CHILD: &str = "LIECTL_RIG_TEST_PANIC_CHILD";
+
+/// A panic with the card open and the DAC driven unwinds through `Card`'s drop, which
+/// writes the zero code before the device closes. The fixture must be preloaded before
+/// the process starts, so this test runs itself again as a child (this test alone, in
+/// the test binary) under it. The child opens the card through the library's public API
+/// (`Comedi`, `Card`), as `rig::run` does, drives the motor at 12 V and panics; after the unwind, the
+/// fixture's log (written at `close`) must exist, which shows that the device was closed
+/// by the unwind and not at exit. The parent reads it: three DAC writes (the card's
+/// initial zero, the drive, the drop's zero) and code 8191 last. It checks the card the
+/// run holds, not a panic inside `rig::run` itself, which has no way to make one.
+#[test]
+fn a_panic_with_the_card_open_leaves_0_volts() {
+    use liectl_runtime::SliceBoard;
+    use liectl_targets::rig::card::{Card, Clock, Output, Wiring};
+    use liectl_targets::rig::ffi::{Comedi, SubdeviceKind};
+
+    if std::env::var_os(PANIC_CHILD).is_some() {
+        let comedi = Comedi::load().expect("libcomedi.so.0 (`apt-get install -y libcomedi0`)");
+        let unwound = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let device = comedi.open(Path::new("/dev/comedi0")).expect("the fixture's device");
+            let output_subdevice = device.find_subdevice(SubdeviceKind::AnalogOutput).unwrap();
+            let counter_subdevice = device.find_subdevice(SubdeviceKind::Counter).unwrap();
+            let range = device.range(output_subdevice, 0, 0).unwrap();
+            let maxdata = device.maxdata(output_subdevice, 0);
+            let output = Output { channel: 0, range, maxdata, zero_code: 0x1fff, gain: 2.4 };
+            let wiring = Wiring {
+                counter_subdevice,
+                counters: Vec::new(),
+                counter_mask: 0xff_ffff,
+                output_subdevice,
+                outputs: vec![output],
+            };
+            let mut card = Card::new(&comedi, device, wiring, Clock::new(1e-3, 1, 5)).unwrap();
+            assert!(card.write(&[12.0]).is_empty());
+            assert_ne!(card.codes(), [0x1fff]);
+            panic!("a panic with the motor at 12 V");
+        }));
+        let payload = unwound.expect_err("the closure panics");
+        assert_eq!(payload.downcast_ref::<&str>(), Some(&"a panic with the motor at 12 V"));
+        let log = std::env::var_os("LIECTL_S626_LOG").unwrap();
+        assert!(Path::new(&log).exists(), "the device was not closed by the unwind");
+        return;
+    }
+
+    let fixture = fixture();
+    let dir = work_dir("panic");
+    let log = dir.join("s626.log");
+    let _ = std::fs::remove_file(&log);
+    let out = Command::new(std::env::current_exe().unwrap())
+        .args(["a_panic_with_the_card_open_leaves_0_volts", "--exact", "--nocapture", "--test-threads=1"])
+        .env(PANIC_CHILD, "1")
+        .env("LD_PRELOAD", fixture)
+        .env("LIECTL_S626_DEVICE", "/dev/comedi0")
+        .env("LIECTL_S626_LOG", &log)
+        .output()
+        .unwrap();
+    // `1 passed`: the filter found the test, and the child's checks held.
+    assert!(out.status.success() && String::from_utf8_lossy(&out.stdout).contains("1 passed"), "{}", text(&out));
+    let log = std::fs::read_to_string(&log).expect("the fixture's log");
+    assert_eq!(log_value(&log, "dac_writes"), "3", "{log}");
+    assert_eq!(log_value(&log, "dac_codes"), "8191 0 0 0", "{log}");
 }
 
 #[test]

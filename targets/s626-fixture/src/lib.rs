@@ -19,7 +19,11 @@
 //! (a file it writes at `close`: the last DAC codes, the writes, the arm's true state),
 //! `LIECTL_S626_MAX_GAP_MS` (if set, the arm advances at most this long between two
 //! calls, and is paused for the rest of a longer gap: a test's loop that the host
-//! deschedules then finds the arm where its samples left it; default: real time).
+//! deschedules then finds the arm where its samples left it; default: real time),
+//! `LIECTL_S626_JUMP_AT_MS` (if set, an encoder jump is injected this long after `open`:
+//! from then on `LIECTL_S626_JUMP_COUNTS` counts, default 500, are added to counter
+//! `LIECTL_S626_JUMP_CHANNEL`, default 0; a counter configured after it starts from its
+//! preload as usual).
 //!
 //! Every other path and file descriptor goes to libc's own functions (`dlsym(RTLD_NEXT)`).
 // An LD_PRELOAD fixture is C functions interposed on libc's: it cannot be written
@@ -184,6 +188,11 @@ static DEVICE_FD: AtomicI32 = AtomicI32::new(-1);
 static CARD: Mutex<Option<s626::Card>> = Mutex::new(None);
 
 fn env_f64(name: &str, default: f64) -> f64 {
+    env_or(name, default)
+}
+
+/// The variable `name` parsed, or `default` when it is unset or does not parse.
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
 }
 
@@ -223,6 +232,12 @@ pub unsafe extern "C" fn open(path: *const c_char, flags: c_int, mode: libc::mod
         let mut card = s626::Card::new(now_ns(), gain, pulses);
         let max_gap_ms = env_f64("LIECTL_S626_MAX_GAP_MS", 0.0);
         card.max_gap_ns = (max_gap_ms > 0.0).then_some((max_gap_ms * 1e6) as i64);
+        let jump_at_ms = env_or("LIECTL_S626_JUMP_AT_MS", f64::NAN);
+        card.jump = jump_at_ms.is_finite().then(|| s626::Jump {
+            after_ns: (jump_at_ms * 1e6) as i64,
+            channel: env_or("LIECTL_S626_JUMP_CHANNEL", 0),
+            counts: env_or("LIECTL_S626_JUMP_COUNTS", 500),
+        });
         *CARD.lock().unwrap_or_else(|e| e.into_inner()) = Some(card);
         DEVICE_FD.store(fd, Ordering::SeqCst);
     }

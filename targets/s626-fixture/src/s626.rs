@@ -22,6 +22,8 @@
 //! counters: counter 0 reads theta1, counter 1 theta2: pulses = floor(theta * PULSES / 2 pi),
 //!           one count per quadrature cycle (the driver's S626_CLKMULT_1X), 24 bits, wrapping;
 //!           s626_enc_insn_config preloads data[0] (the count then follows the pulses)
+//! jump:     with a Jump, its counts are added to its counter from `after_ns` after the card
+//!           was made (opened) on: an encoder that slipped, or a glitch on its lines
 //! ```
 //!
 //! The arm starts at rest at 0 (the paper's initial state).
@@ -144,6 +146,15 @@ pub struct Insn<'a> {
     pub data: &'a mut [u32],
 }
 
+/// An injected encoder fault: `counts` added to counter `channel` from `after_ns` after
+/// the card was made on (`LIECTL_S626_JUMP_*`).
+#[derive(Clone, Copy, Debug)]
+pub struct Jump {
+    pub after_ns: i64,
+    pub channel: usize,
+    pub counts: i64,
+}
+
 /// The arm, the amplifier and the card's state.
 #[derive(Debug)]
 pub struct Card {
@@ -167,6 +178,9 @@ pub struct Card {
     pub max_gap_ns: Option<i64>,
     /// The time the arm spent paused so, ns.
     pub paused_ns: i64,
+    /// The time the card was made (the device opened), ns.
+    opened_ns: i64,
+    pub jump: Option<Jump>,
 }
 
 impl Card {
@@ -186,6 +200,8 @@ impl Card {
             counter_configs: 0,
             max_gap_ns: None,
             paused_ns: 0,
+            opened_ns: now_ns,
+            jump: None,
         }
     }
 
@@ -225,14 +241,19 @@ impl Card {
     }
 
     /// The pulse count of the encoder on counter `channel` (0: theta1, 1: theta2; the
-    /// others have nothing attached).
+    /// others have nothing attached), with the jump once it is due. `t_ns` is the time of
+    /// the last [`Card::advance`] (a pause stops the arm, not this clock).
     fn pulses(&self, channel: usize) -> i64 {
         let angle = match channel {
             0 => self.x[0],
             1 => self.x[2],
             _ => 0.0,
         };
-        (angle * self.pulses_per_rev / TAU).floor() as i64
+        let jump = match self.jump {
+            Some(j) if j.channel == channel && self.t_ns - self.opened_ns >= j.after_ns => j.counts,
+            _ => 0,
+        };
+        (angle * self.pulses_per_rev / TAU).floor() as i64 + jump
     }
 
     /// `parse_insn` for a subdevice instruction: the core's checks, then the driver's
@@ -396,6 +417,30 @@ mod tests {
             assert!((a[i] - b[i]).abs() < 1e-12 * a[i].abs().max(1.0), "state {i}: {} vs {}", a[i], b[i]);
         }
         assert_eq!(real.paused_ns, 0);
+    }
+
+    #[test]
+    fn an_injected_jump_shifts_its_counter_from_its_time_on() {
+        // 400 counts on counter 1 from 10 ms after opening (at 5 ms), the arm at rest:
+        // counter 1 reads its preload until 15 ms, then the preload + 400, and stays there;
+        // counter 0 is untouched. A negative jump below 0 wraps as the 24-bit count does.
+        let mut card = Card::new(5_000_000, 2.4, 1000.0);
+        card.jump = Some(Jump { after_ns: 10_000_000, channel: 1, counts: 400 });
+        insn(&mut card, INSN_CONFIG, 5, 0, &mut [100]).unwrap();
+        insn(&mut card, INSN_CONFIG, 5, 1, &mut [200]).unwrap();
+        let read = |card: &mut Card, channel| {
+            let mut count = [0];
+            insn(card, INSN_READ, 5, channel, &mut count).unwrap();
+            count[0]
+        };
+        card.advance(14_999_999);
+        assert_eq!((read(&mut card, 0), read(&mut card, 1)), (100, 200));
+        card.advance(15_000_000);
+        assert_eq!((read(&mut card, 0), read(&mut card, 1)), (100, 600));
+        card.advance(40_000_000);
+        assert_eq!((read(&mut card, 0), read(&mut card, 1)), (100, 600));
+        card.jump = Some(Jump { after_ns: 0, channel: 1, counts: -400 });
+        assert_eq!(read(&mut card, 1), 0x100_0000 - 200);
     }
 
     #[test]
