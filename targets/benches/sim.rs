@@ -79,8 +79,18 @@ fn generated_code_and_plant(bencher: divan::Bencher, name: &str) {
 /// cores (`Simulation::run_all_native`). The model is compiled by `model!`, at build time.
 #[divan::bench(sample_count = 10, sample_size = 1)]
 fn all_five_generated_on_every_core(bencher: divan::Bencher) {
-    let (_, sim) = setup();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    all_five_generated(bencher, cores);
+}
+
+/// The same on one thread.
+#[divan::bench(sample_count = 10, sample_size = 1)]
+fn all_five_generated_on_one_core(bencher: divan::Bencher) {
+    all_five_generated(bencher, 1);
+}
+
+fn all_five_generated(bencher: divan::Bencher, cores: usize) {
+    let (_, sim) = setup();
     bencher.bench_local(|| {
         let mut runs: Vec<_> = CONTROLLERS.iter().map(|name| (generated(name), generated_plant())).collect();
         let traces = sim.run_all_native(&mut runs, cores);

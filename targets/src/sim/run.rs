@@ -261,35 +261,53 @@ impl Simulation {
     /// module's `Plant`, [`GeneratedPlant`](crate::interpret::GeneratedPlant)) instead of
     /// the interpreted model; the outputs y = h(x) are still the interpreted model's.
     pub fn run_native(&self, controller: &mut dyn SimController, plant: &mut dyn NativePlant) -> Trace {
-        let sc = &self.scenario;
-        let mut traces = self.drive(&mut [controller], |_, lanes, t, disturbances| {
-            let lane = &mut lanes[0];
-            let mut d = |t: f64, d: &mut [f64]| disturbances.write(t, d);
-            plant.advance(t, sc.sample_time, sc.substeps, &mut lane.x, &lane.u_plant, &mut d);
-        });
+        let mut traces = self.run_native_lockstep(&mut [controller], &mut [plant]);
         traces.pop().expect("one run, one trace")
     }
 
     /// [`run_native`](Self::run_native) for each `(controller, plant)` pair, on up to
-    /// `threads` cores side by side (each core runs its share one after the other).
+    /// `threads` cores side by side, each core's share in lockstep. The traces come in the
+    /// runs' order, each the same, bit for bit, as `run_native` gives.
     pub fn run_all_native(&self, runs: &mut [NativeRun], threads: usize) -> Vec<Trace> {
         let threads = threads.clamp(1, runs.len().max(1));
         let per_thread = runs.len().div_ceil(threads).max(1);
+        let run_chunk = |chunk: &mut [NativeRun]| {
+            let (mut controllers, mut plants): (Vec<&mut dyn SimController>, Vec<&mut dyn NativePlant>) = chunk
+                .iter_mut()
+                .map(|(c, p)| -> (&mut dyn SimController, &mut dyn NativePlant) { (c.as_mut(), p.as_mut()) })
+                .unzip();
+            self.run_native_lockstep(&mut controllers, &mut plants)
+        };
         let mut traces: Vec<Trace> = Vec::with_capacity(runs.len());
         std::thread::scope(|scope| {
-            let workers: Vec<_> = runs
-                .chunks_mut(per_thread)
-                .map(|chunk| {
-                    scope.spawn(move || {
-                        chunk.iter_mut().map(|(c, p)| self.run_native(c.as_mut(), p.as_mut())).collect::<Vec<_>>()
-                    })
-                })
-                .collect();
+            let workers: Vec<_> =
+                runs.chunks_mut(per_thread).map(|chunk| scope.spawn(move || run_chunk(chunk))).collect();
             for w in workers {
                 traces.extend(w.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
             }
         });
         traces
+    }
+
+    /// Native runs in lockstep, one RK4 step of every run after the other: the runs'
+    /// dependency chains are independent, so the core overlaps them.
+    fn run_native_lockstep(
+        &self,
+        controllers: &mut [&mut dyn SimController],
+        plants: &mut [&mut dyn NativePlant],
+    ) -> Vec<Trace> {
+        let sc = &self.scenario;
+        let substeps = sc.substeps.max(1);
+        // The substeps' times as `Dynamics::advance` computes them.
+        let h = sc.sample_time / substeps as f64;
+        self.drive(controllers, |_, lanes, t, disturbances| {
+            let mut d = |t: f64, d: &mut [f64]| disturbances.write(t, d);
+            for i in 0..substeps {
+                for (lane, plant) in lanes.iter_mut().zip(plants.iter_mut()) {
+                    plant.rk4_step(t + i as f64 * h, h, &mut lane.x, &lane.u_plant, &mut d);
+                }
+            }
+        })
     }
 
     /// The sampled loop around a way to advance the plants: each sample, every run still
@@ -329,17 +347,9 @@ pub type NativeRun = (Box<dyn SimController>, Box<dyn NativePlant>);
 
 /// A plant that integrates itself (the generated-code path of the simulator).
 pub trait NativePlant: Send {
-    /// `substeps` RK4 steps over `[t, t + dt]` of the plant's state `x` (plant order),
+    /// One classic RK4 step of length `h` from `t` of the plant's state `x` (plant order),
     /// `u` held; `d(time, out)` writes the disturbances at a stage time.
-    fn advance(
-        &mut self,
-        t: f64,
-        dt: f64,
-        substeps: usize,
-        x: &mut [f64],
-        u: &[f64],
-        d: &mut dyn FnMut(f64, &mut [f64]),
-    );
+    fn rk4_step(&mut self, t: f64, h: f64, x: &mut [f64], u: &[f64], d: &mut dyn FnMut(f64, &mut [f64]));
 }
 
 /// The most runs [`Simulation::run_all`] integrates in lockstep on one thread.
