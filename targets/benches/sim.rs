@@ -89,6 +89,13 @@ fn all_five_generated_on_one_core(bencher: divan::Bencher) {
     all_five_generated(bencher, 1);
 }
 
+/// The same with a thread per run, which the OS shares out over the cores: on two cores
+/// that is two and a half runs' time, where a thread per core takes three (5 = 3 + 2).
+#[divan::bench(sample_count = 10, sample_size = 1)]
+fn all_five_generated_a_thread_per_run(bencher: divan::Bencher) {
+    all_five_generated(bencher, CONTROLLERS.len());
+}
+
 fn all_five_generated(bencher: divan::Bencher, cores: usize) {
     let (_, sim) = setup();
     bencher.bench_local(|| {
