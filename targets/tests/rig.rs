@@ -243,7 +243,9 @@ fn an_encoder_jump_trips_the_run_to_0_volts_and_ends_it_there() {
 
     // The fault line: the reason, the sample k and t = k dt, the sample's flags.
     let fault = stdout.lines().find_map(|l| l.strip_prefix("fault          ")).expect("a fault line");
-    let rest = fault.strip_prefix("EncoderJump { encoder: 1 } at sample ").unwrap_or_else(|| panic!("{stdout}"));
+    let rest = fault
+        .strip_prefix("encoder 1 (`theta2`) moved more than its `max_jump_counts` in one sample at sample ")
+        .unwrap_or_else(|| panic!("{stdout}"));
     let (sample, rest) = rest.split_once(" (t = ").unwrap();
     let (time, flags) = rest.split_once(" s): ").unwrap();
     let (sample, time): (usize, f64) = (sample.parse().unwrap(), time.parse().unwrap());

@@ -28,8 +28,8 @@ use config::Rig;
 use liectl_dsl::Compiled;
 use liectl_runtime::sensor::Encoder;
 use liectl_runtime::{
-    Axis, EncoderChannel, EncoderConfig, EstimatorConfig, Isi, Limits, LoopConfig, LoopStorage, Progress, SliceConfig,
-    SliceController, SliceLoop, Status,
+    Axis, EncoderChannel, EncoderConfig, EstimatorConfig, FaultReason, Isi, Limits, LoopConfig, LoopStorage, Progress,
+    SliceConfig, SliceController, SliceLoop, Status,
 };
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -59,6 +59,8 @@ pub struct Report {
     pub lateness: Lateness,
     /// The codes left on the outputs, with each output's zero code.
     pub final_codes: Vec<(u32, u32)>,
+    /// The state each encoder measures, by the loop's encoder index (for the fault's text).
+    pub encoder_states: Vec<String>,
 }
 
 impl Report {
@@ -377,6 +379,7 @@ pub fn run(
         interrupted,
         lateness: card.clock.lateness(),
         final_codes: card.codes().iter().zip(card.outputs()).map(|(&c, o)| (c, o.zero_code)).collect(),
+        encoder_states: channels.iter().map(|c| model.states[c.state].name.clone()).collect(),
     };
     drop(card);
     if let Some(path) = csv {
@@ -443,8 +446,11 @@ pub fn render(report: &Report, dt: f64) -> String {
         (Some(f), _) => {
             let _ = writeln!(
                 out,
-                "fault          {:?} at sample {} (t = {:.3} s): {}",
-                f.reason, f.sample, f.time, f.status
+                "fault          {} at sample {} (t = {:.3} s): {}",
+                fault_text(f.reason, &report.encoder_states),
+                f.sample,
+                f.time,
+                f.status
             );
         }
         (None, Some(signal)) => {
@@ -457,6 +463,22 @@ pub fn render(report: &Report, dt: f64) -> String {
     let codes: Vec<String> = report.final_codes.iter().map(|(c, z)| format!("{c} (zero {z})")).collect();
     let _ = writeln!(out, "final codes    {}", codes.join(", "));
     out
+}
+
+/// What tripped the loop, in the rig file's terms.
+fn fault_text(reason: FaultReason, encoder_states: &[String]) -> String {
+    match reason {
+        FaultReason::NonFiniteMeasurement => "a measured state or the reference was not finite".to_string(),
+        FaultReason::NonFiniteCommand => "the controller's command was not finite".to_string(),
+        FaultReason::Singular => "the decoupling term vanished".to_string(),
+        FaultReason::EncoderJump { encoder } => {
+            let state = encoder_states.get(encoder).map_or(String::new(), |s| format!(" (`{s}`)"));
+            format!("encoder {encoder}{state} moved more than its `max_jump_counts` in one sample")
+        }
+        FaultReason::DeadlineMissed => "a stall skipped more than `timing.max_missed_periods` periods".to_string(),
+        FaultReason::Hardware => "a read from or a write to the card failed".to_string(),
+        FaultReason::Other => "a flag the loop trips on".to_string(),
+    }
 }
 
 /// The CSV: the lateness figures as `#` comment lines, then a header and one row per
