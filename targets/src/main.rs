@@ -325,8 +325,10 @@ fn inspect_command(
         Err(e) => return usage_error(e),
     };
     let options = lie::Options { search_box: search_box.clone(), params: params.clone() };
-    let mut analyzed = match liectl_dsl::analyze(&file, &options) {
-        Ok(a) => a,
+    // The model as `model!` and `emit` compile it (with its `const`s folded, or kept as
+    // symbols where that costs fewer operations), so the costs shown are the code's.
+    let mut analyzed = match liectl_dsl::compile(&file, &options) {
+        Ok(c) => c.analyzed,
         Err(diags) => {
             diag::eprint(&file, diags.iter());
             let n = diags.errors().count();

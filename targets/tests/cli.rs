@@ -189,3 +189,30 @@ fn emit_writes_the_generated_module() {
     assert!(!dir.join("bad.rs").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `inspect` shows the model as `model!` and `emit` compile it. With every `param` of the
+/// two-link arm made a `const`, that is the laws derived with the constants kept as
+/// symbols (folding them would cost more); for the paper arm, folded.
+#[test]
+fn inspect_reports_the_compiled_form_of_an_all_const_model() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("inspect-consts");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, symbolic) in [("two_link_flexible_arm.lie", true), ("flexible_joint.lie", false)] {
+        let text = std::fs::read_to_string(example(name)).unwrap();
+        let consts: String = text.lines().map(|l| l.replacen("param ", "const ", 1) + "\n").collect();
+        let path = dir.join(name);
+        std::fs::write(&path, &consts).unwrap();
+        let file = liectl_dsl::source::SourceFile::new(name, consts);
+        let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
+        let model = &compiled.analyzed.model;
+        assert_eq!(model.const_symbols().next().is_some(), symbolic, "{name}");
+        let v = json(&["inspect", path.to_str().unwrap(), "--json"]);
+        for o in &compiled.analyzed.analysis.outputs {
+            let lf = *o.lf.last().unwrap();
+            let expected = model.exprs.program(&[lf]).operation_count();
+            let label = format!("L_f^{} {}", o.relative_degree, o.name);
+            let shown = v["sizes"].as_array().unwrap().iter().find(|s| s["expression"] == label.as_str()).unwrap();
+            assert_eq!(shown["operations"], expected, "{name}: {label}");
+        }
+    }
+}
