@@ -408,10 +408,13 @@ pub struct GeneratedPlant<P, const N: usize, const M: usize, const D: usize> {
 impl<P: liectl_runtime::Dynamics<f64, N, M, D> + Send, const N: usize, const M: usize, const D: usize>
     crate::sim::NativePlant for GeneratedPlant<P, N, M, D>
 {
+    fn shape(&self) -> (usize, usize, usize) {
+        (N, M, D)
+    }
+
     fn rk4_step(&mut self, t: f64, h: f64, x: &mut [f64], u: &[f64], d: &mut dyn FnMut(f64, &mut [f64])) {
-        let (Ok(state), Ok(u)) = (<&mut [f64; N]>::try_from(x), <&[f64; M]>::try_from(u)) else {
-            panic!("a generated plant of {N} states and {M} inputs run on another model's scenario");
-        };
+        // The simulation checked the shape before the run.
+        let (Ok(state), Ok(u)) = (<&mut [f64; N]>::try_from(x), <&[f64; M]>::try_from(u)) else { return };
         if D == 0 {
             // Nothing to read: no call through `d` at each stage.
             return self.plant.rk4_step(t, h, state, u, |_| [0.0; D]);

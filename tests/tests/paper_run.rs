@@ -174,3 +174,12 @@ fn the_paper_results_hold() {
     let worst_nonlinear = nonlinear.iter().map(|s| s.isi).fold(0.0, f64::max);
     assert!(pid.isi > 100.0 * worst_nonlinear, "{} vs {worst_nonlinear}", pid.isi);
 }
+
+/// A generated plant of another model is refused before the run starts, not in the loop.
+#[test]
+#[should_panic(expected = "a native plant of another shape")]
+fn a_plant_of_another_shape_is_refused_before_the_run() {
+    let (_, sim) = setup();
+    let mut plant = GeneratedPlant::<_, 4, 1, 3> { plant: pendulum::Plant::new(pendulum::Params::<f64>::default()) };
+    sim.run_native(generated("fl").as_mut(), &mut plant);
+}

@@ -289,14 +289,26 @@ impl Simulation {
         traces
     }
 
-    /// Native runs in lockstep, one RK4 step of every run after the other: the runs'
-    /// dependency chains are independent, so the core overlaps them.
+    /// Native runs in lockstep, one RK4 step of every run after the other (2 to 4% faster
+    /// than one run after the other, docs/performance.md).
+    ///
+    /// Panics, before the run, if a plant's shape is not this simulation's plant's: a
+    /// generated plant of another model (a mistake in the program, not a signal).
     fn run_native_lockstep(
         &self,
         controllers: &mut [&mut dyn SimController],
         plants: &mut [&mut dyn NativePlant],
     ) -> Vec<Trace> {
         let sc = &self.scenario;
+        let shape = (self.plant.states(), self.plant.inputs(), self.plant.disturbances());
+        for plant in plants.iter() {
+            assert_eq!(
+                plant.shape(),
+                shape,
+                "a native plant of another shape (states, inputs, disturbances) than `{}`",
+                self.plant_name
+            );
+        }
         let substeps = sc.substeps.max(1);
         // The substeps' times as `Dynamics::advance` computes them.
         let h = sc.sample_time / substeps as f64;
@@ -347,6 +359,9 @@ pub type NativeRun = (Box<dyn SimController>, Box<dyn NativePlant>);
 
 /// A plant that integrates itself (the generated-code path of the simulator).
 pub trait NativePlant: Send {
+    /// Its numbers of states, inputs and disturbances.
+    fn shape(&self) -> (usize, usize, usize);
+
     /// One classic RK4 step of length `h` from `t` of the plant's state `x` (plant order),
     /// `u` held; `d(time, out)` writes the disturbances at a stage time.
     fn rk4_step(&mut self, t: f64, h: f64, x: &mut [f64], u: &[f64], d: &mut dyn FnMut(f64, &mut [f64]));
