@@ -61,6 +61,7 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     }
     let body = program::statements(exprs, &c.program, &scope, &step_comments, variant);
     let derive_body = program::statements(exprs, &c.program, &scope, &derive_comments, invariant);
+    let params_methods = hoisted.params_methods(derive_body, " New parameter values (the internal states carry on).");
     let o: Vec<TokenStream> = c.program.outputs.iter().map(|&x| scope.operand(exprs, x)).collect();
     let (finish, sigma) = if mimo { finish_mimo(c, &o, m) } else { finish_siso(c, &o) };
     let state_bind = {
@@ -185,20 +186,7 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
                 }
             }
 
-            pub fn params(&self) -> &Params<T> {
-                &self.params
-            }
-
-            /// New parameter values (the internal states carry on).
-            pub fn set_params(&mut self, params: Params<T>) {
-                self.derived = Self::derive(&params);
-                self.params = params;
-            }
-
-            fn derive(p: &Params<T>) -> [T; #derived_len] {
-                #derive_body
-                [#(#derived),*]
-            }
+            #params_methods
 
             pub fn reset(&mut self) {
                 self.state = ::core::default::Default::default();

@@ -42,6 +42,7 @@ pub fn plant(compiled: &Compiled, base: &Scope, mode: Mode) -> TokenStream {
     let body = program::statements(exprs, program, &scope, &step_comments, &hoisted.variant);
     let derive_body = program::statements(exprs, program, &scope, &derive_comments, &hoisted.invariant);
     let derived = &hoisted.derived;
+    let params_methods = hoisted.params_methods(derive_body, " New parameter values.");
     let derived_len = proc_macro2::Literal::usize_unsuffixed(derived.len());
     let o: Vec<TokenStream> = program.outputs.iter().map(|&x| scope.operand(exprs, x)).collect();
     let rates: Vec<TokenStream> = (0..n)
@@ -81,19 +82,7 @@ pub fn plant(compiled: &Compiled, base: &Scope, mode: Mode) -> TokenStream {
                 Plant { derived: Self::derive(&params), params }
             }
 
-            pub fn params(&self) -> &Params<T> {
-                &self.params
-            }
-
-            pub fn set_params(&mut self, params: Params<T>) {
-                self.derived = Self::derive(&params);
-                self.params = params;
-            }
-
-            fn derive(p: &Params<T>) -> [T; #derived_len] {
-                #derive_body
-                [#(#derived),*]
-            }
+            #params_methods
         }
 
         impl<T: ::liectl_runtime::Real> ::liectl_runtime::Dynamics<T, STATES, INPUTS, DISTURBANCES> for Plant<T> {

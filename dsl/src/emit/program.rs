@@ -71,6 +71,30 @@ impl Hoisted {
     pub fn invariant_count(&self) -> usize {
         self.invariant.iter().filter(|v| **v).count()
     }
+
+    /// The methods of a struct with fields `params: Params<T>` and `derived: [T; K]`:
+    /// `params`, `set_params` (documented by `set_doc`) and `derive`, which runs
+    /// `derive_body` (the fixed statements) and returns the derived values.
+    pub fn params_methods(&self, derive_body: TokenStream, set_doc: &str) -> TokenStream {
+        let derived = &self.derived;
+        let len = proc_macro2::Literal::usize_unsuffixed(derived.len());
+        quote! {
+            pub fn params(&self) -> &Params<T> {
+                &self.params
+            }
+
+            #[doc = #set_doc]
+            pub fn set_params(&mut self, params: Params<T>) {
+                self.derived = Self::derive(&params);
+                self.params = params;
+            }
+
+            fn derive(p: &Params<T>) -> [T; #len] {
+                #derive_body
+                [#(#derived),*]
+            }
+        }
+    }
 }
 
 /// A numeric constant as `T::from_f64(...)` (exact to f64; rustc folds the conversion).
