@@ -399,7 +399,17 @@ const CHANNEL_LOG_NAMES: [[&str; 4]; MAX_OUTPUTS] = [
 ];
 
 /// A `model!` module's `Plant` as the simulator integrates it
-/// ([`Simulation::run_native`](crate::sim::Simulation::run_native)).
+/// ([`Simulation::run_native`](crate::sim::Simulation::run_native)): the generated-code
+/// path, whose runs are the interpreted ones bit for bit, in about half the time.
+///
+/// ```ignore
+/// liectl_runtime::model!("examples/flexible_joint.lie");
+/// use flexible_joint as fj;
+/// let plant = fj::Plant::new(fj::Params::<f64>::default());
+/// let mut plant = GeneratedPlant::<_, { fj::STATES }, { fj::INPUTS }, { fj::DISTURBANCES }> { plant };
+/// let mut controller = Generated::<_, 4, 1, 5>::new("fl", fj::Fl::new(fj::Params::default()));
+/// let trace = simulation.run_native(&mut controller, &mut plant);
+/// ```
 #[derive(Debug)]
 pub struct GeneratedPlant<P, const N: usize, const M: usize, const D: usize> {
     pub plant: P,
