@@ -63,7 +63,7 @@ pub struct ZeroDynamicsEntry {
 /// The derived equations of motion (`--explain`), in `.lie` syntax.
 #[derive(Debug, Serialize)]
 pub struct Explain {
-    /// x' = f(x) + g(x) u, one line per state: (state, f_i, [g_ji]).
+    /// x' = f(x) + g(x) u, one line per state: (state, f_i, `[g_ji]`).
     pub state_equations: Vec<StateEquation>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lagrangian: Option<EulerLagrange>,

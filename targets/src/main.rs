@@ -50,7 +50,7 @@ enum Command {
         /// The scenario (TOML; see docs/scenarios.md).
         #[arg(long, value_name = "SCENARIO.toml")]
         scenario: PathBuf,
-        /// Write every sample as CSV (with several controllers, OUT.<controller>.csv each).
+        /// Write every sample as CSV (with several controllers, `OUT.<controller>.csv` each).
         #[arg(long, value_name = "OUT.csv")]
         csv: Option<PathBuf>,
         /// Draw the figures (output vs reference, error, input, ISI) as SVG or PNG.
