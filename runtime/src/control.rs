@@ -17,7 +17,7 @@ pub trait Controller<T: Real, const STATES: usize, const INPUTS: usize, const RE
     /// Back to the initial internal state (integrals and super-twisting state zero).
     fn reset(&mut self);
     /// One control sample: `x` the measured (or estimated) state, `reference` y*, y*', ...,
-    /// y*^(r) of each output in turn, `dt` the sample time [s]. Returns the input to apply.
+    /// y*^(r) of each output in turn, `dt` the sample time, s. Returns the input to apply.
     fn step(&mut self, x: &[T; STATES], reference: &[T; REF_LEN], dt: T) -> [T; INPUTS];
     /// What the last step reported.
     fn status(&self) -> Status;

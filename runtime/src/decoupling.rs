@@ -27,7 +27,7 @@ pub struct Inverse<T, const M: usize> {
 /// A^-1 with its reciprocal condition number: [`closed_form`] up to 3x3, else
 /// [`lu_inverse`]. `None` when A is exactly singular or anything is not finite.
 ///
-/// Up to 3x3, A as it is first ([`unscaled`]: the common case, no pass to scale). Where
+/// Up to 3x3, A as it is first (`unscaled`: the common case, no pass to scale). Where
 /// that cannot be trusted (its determinant not a normal number, its norms overflowing),
 /// and always beyond 3x3, A is first scaled by its largest entry's magnitude s, so that
 /// the determinant of a well-conditioned matrix of large or small entries neither
@@ -63,8 +63,8 @@ pub fn invert<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<Inverse<T, M>>
 }
 
 /// A^-1 = adj(A) / det(A) for M = 1, 2, 3, the determinant computed once and divided once.
-/// For 3x3 the cofactor C_ij = a[i+1][j+1] a[i+2][j+2] - a[i+1][j+2] a[i+2][j+1] (indices
-/// mod 3) carries its sign; det = sum_j a[0][j] C_0j; (A^-1)_ji = C_ij / det.
+/// For 3x3 the cofactor `C_ij = a[i+1][j+1] a[i+2][j+2] - a[i+1][j+2] a[i+2][j+1]` (indices
+/// mod 3) carries its sign; `det = sum_j a[0][j] C_0j`; `(A^-1)_ji = C_ij / det`.
 ///
 /// ```
 /// use liectl_runtime::decoupling::closed_form;
