@@ -10,7 +10,7 @@
 
 use crate::lie::Analysis;
 use crate::model::Model;
-use crate::sym::{Builder, ExprId, Exprs, Node, Number, Op, Operand, Program, SymbolId};
+use crate::sym::{Builder, ExprId, Exprs, Node, Number, Op, Operand, Program, SymbolId, refactor};
 use crate::synth::{Controller, Law};
 
 /// The programs of a whole model.
@@ -464,6 +464,41 @@ fn in_shared_sums(ex: &mut Exprs, e: ExprId, factored: ExprId) -> Vec<ExprId> {
     }
     out
 }
+
+/// Every controller's program refactored ([`crate::sym::refactor`]) while that makes it
+/// cheaper (each round can expose what the next one factors: on the two-link arm's `fl`,
+/// 284 operations, then 268, 264 and 263), its labels following their values. A pass of
+/// its own, after [`lower`], so that [`crate::compile`] runs it only on the version of a
+/// model it keeps.
+pub fn refactor_controllers(model: &Model, ir: &mut ModelIr) {
+    for c in &mut ir.controllers {
+        refactored(model, c);
+    }
+}
+
+fn refactored(model: &Model, c: &mut ControllerIr) {
+    let params: Vec<SymbolId> = model.fixed_symbols();
+    let varying = varying_symbols(model);
+    let keep: Vec<Operand> = c.labels.iter().map(|&(o, _)| o).collect();
+    let cost = |p: &Program| (p.varying_operation_count(|s| params.contains(&s)), p.operation_count());
+    let mut best = (std::mem::take(&mut c.program), keep);
+    for _ in 0..REFACTOR_ROUNDS {
+        let candidate = refactor(&model.exprs, &best.0, &varying, &best.1);
+        if cost(&candidate.0) >= cost(&best.0) {
+            break;
+        }
+        best = candidate;
+    }
+    let (program, kept) = best;
+    for ((o, _), k) in c.labels.iter_mut().zip(kept) {
+        *o = k;
+    }
+    c.program = program;
+}
+
+/// At most this many rounds of [`refactored`]: the gallery's laws gain nothing after three
+/// (the two-link arm's `fl` gains 16, 4, 1), and each round costs about 1 ms of `model!`.
+const REFACTOR_ROUNDS: usize = 3;
 
 /// `c` with its shared divisors turned into reciprocals ([`Program::with_reciprocals`]),
 /// its labels following their values.

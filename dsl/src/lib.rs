@@ -67,20 +67,26 @@ impl Compiled {
 /// merges the numbers of a law into fewer terms (the paper's FL law: 30 operations folded
 /// against 39 with `param`s). But a large law can also lose the factored structure its
 /// symbols gave it: the two-link arm's FL law with every parameter `const` came to 497
-/// operations, against 284 with `param`s. So a model whose constants are at least as
+/// operations, against 284 with `param`s (before refactoring). So a model whose constants are at least as
 /// many as its parameters is also compiled with its constants kept as symbols
 /// ([`check::model_with`], their numbers written in by the generated code), and the
 /// version whose steps do fewer operations is kept (the folded one on a tie).
+///
+/// The kept version's programs are then refactored ([`ir::refactor_controllers`]: the
+/// two-link arm's FL step from 284 operations to 263).
 pub fn compile(file: &SourceFile, options: &lie::Options) -> Result<Compiled, Diagnostics> {
     let folded = compile_with(file, options, false)?;
     let model = &folded.analyzed.model;
-    if model.consts.is_empty() || model.consts.len() < model.params.len() {
-        return Ok(folded);
-    }
-    match compile_with(file, options, true) {
-        Ok(symbolic) if symbolic.step_operations() < folded.step_operations() => Ok(symbolic),
-        _ => Ok(folded),
-    }
+    let mut kept = if model.consts.is_empty() || model.consts.len() < model.params.len() {
+        folded
+    } else {
+        match compile_with(file, options, true) {
+            Ok(symbolic) if symbolic.step_operations() < folded.step_operations() => symbolic,
+            _ => folded,
+        }
+    };
+    ir::refactor_controllers(&kept.analyzed.model, &mut kept.ir);
+    Ok(kept)
 }
 
 fn compile_with(file: &SourceFile, options: &lie::Options, symbolic_consts: bool) -> Result<Compiled, Diagnostics> {

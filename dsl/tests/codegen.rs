@@ -77,19 +77,19 @@ fn paper_laws_operation_counts() {
         |rows: &[(&str, usize, usize)]| rows.iter().map(|&(n, a, b)| (n.to_string(), a, b)).collect::<Vec<_>>();
     assert_eq!(
         operation_counts(&text),
-        expect(&[("fl", 39, 18), ("ifl", 41, 18), ("sm", 23, 9), ("ism", 25, 9), ("pid", 6, 0)])
+        expect(&[("fl", 39, 18), ("ifl", 41, 18), ("sm", 23, 9), ("ism", 25, 9), ("pid", 5, 0)])
     );
     assert_eq!(
         operation_counts(&all_const(&text)),
-        expect(&[("fl", 30, 0), ("ifl", 33, 0), ("sm", 23, 0), ("ism", 25, 0), ("pid", 6, 0)])
+        expect(&[("fl", 30, 0), ("ifl", 33, 0), ("sm", 23, 0), ("ism", 25, 0), ("pid", 5, 0)])
     );
 }
 
 /// A model whose parameters are all `const` is never worse than with `param`s: the
 /// two-link arm's laws, folded before anything is derived, came to 497 operations per FL
-/// step against 284 with `param`s; `compile` also derives them with the constants as
-/// symbols and keeps that version. The generated code has no `Params` field for them and
-/// writes their numbers, and gives what the `param` version gives.
+/// step against 284 with `param`s (263 now, refactored); `compile` also derives them with
+/// the constants as symbols and keeps that version. The generated code has no `Params`
+/// field for them and writes their numbers, and gives what the `param` version gives.
 #[test]
 fn constants_never_cost_more_than_parameters() {
     let text = common::load(&common::examples_dir().join("two_link_flexible_arm.lie")).text;
@@ -101,6 +101,10 @@ fn constants_never_cost_more_than_parameters() {
     for ((name, p, _), (_, c, _)) in with_params.iter().zip(&with_consts) {
         assert!(c <= p, "{name}: {c} operations per step with consts, {p} with params");
     }
+    // The counts docs/performance.md and docs/comparison.md report (284, 288 and 292
+    // before the programs were refactored).
+    let steps: Vec<usize> = with_params.iter().map(|&(_, p, _)| p).collect();
+    assert_eq!(steps, [263, 267, 271]);
 
     let file = liectl_dsl::source::SourceFile::new("two_link_flexible_arm.lie", consts);
     let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
@@ -150,4 +154,46 @@ fn symbolic_constants_keep_their_names_in_any_order() {
     let mut out = [0.0; 2];
     program.eval_into(&symbols, &mut Vec::new(), &mut out);
     assert_eq!(out, [-6.0, 3.0], "f = {}, g = {}", model.exprs.print(model.f[0]), model.exprs.print(model.g[0][0]));
+}
+
+/// Refactoring a program (`liectl_dsl::sym::refactor`) changes how it computes, never
+/// what: each example's Lie derivatives and decoupling matrix, lowered, then refactored
+/// (twice, as `compile` may), against the expressions evaluated directly at random states
+/// and parameters, to 1e-12 of their size. On the two-link arm it must also save
+/// operations, as it does in its control laws.
+#[test]
+fn refactored_programs_compute_the_expressions() {
+    use liectl_dsl::sym::{Program, SymbolId, refactor};
+    let mut rng = common::Rng(0x9e37_79b9_7f4a_7c15);
+    for path in common::example_files() {
+        let file = common::load(&path);
+        let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
+        let (model, analysis) = (&compiled.analyzed.model, &compiled.analyzed.analysis);
+        let mut roots: Vec<_> = analysis.outputs.iter().flat_map(|o| o.lf.iter().copied()).collect();
+        roots.extend(analysis.decoupling.iter().flatten());
+        let program = Program::build(&model.exprs, &roots);
+        let fixed = model.fixed_symbols();
+        let varying: Vec<SymbolId> =
+            (0..model.exprs.symbol_count() as u32).map(SymbolId).filter(|s| !fixed.contains(s)).collect();
+        let (once, _) = refactor(&model.exprs, &program, &varying, &[]);
+        let (twice, _) = refactor(&model.exprs, &once, &varying, &[]);
+        if file.name.ends_with("two_link_flexible_arm.lie") {
+            assert!(twice.operation_count() < program.operation_count(), "{}", program.operation_count());
+        }
+        let defaults = model.default_symbol_values();
+        for _ in 0..40 {
+            // Every symbol within 20% of its default (0 for states: +-1), so parameters vary too.
+            let values: Vec<f64> = defaults
+                .iter()
+                .map(|&v| if v == 0.0 { rng.uniform(-1.0, 1.0) } else { v * rng.uniform(0.8, 1.2) })
+                .collect();
+            for refactored in [&once, &twice] {
+                for (k, (&root, got)) in roots.iter().zip(refactored.eval(&values)).enumerate() {
+                    let want = model.exprs.eval_at(root, &values);
+                    let scale = want.abs().max(1.0);
+                    assert!((got - want).abs() <= 1e-12 * scale, "{}: output {k}: {got} against {want}", file.name);
+                }
+            }
+        }
+    }
 }

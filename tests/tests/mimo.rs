@@ -103,8 +103,17 @@ fn the_arm_with_every_parameter_const_steps_as_with_params() {
         let (x, r) = arm_sample(&mut rng);
         let (a, b) = (with_params.step(&x, &r, 1e-3), with_consts.step(&x, &r, 1e-3));
         assert_eq!(with_params.status(), with_consts.status(), "step {step}");
+        // The two derivations order some sums differently, and u = A^-1 (v - b) cancels
+        // terms of order 10^3 into inputs of order 1 (or less): agreement is to 1e-12 of
+        // an input's scale, 1 (the inputs are limited to +-10), not of its value.
         for i in 0..2 {
-            assert!(close(a[i], b[i], 1e-12), "step {step}: u{i} {} with params, {} with consts", a[i], b[i]);
+            let scale = a[i].abs().max(1.0);
+            assert!(
+                (a[i] - b[i]).abs() <= 1e-12 * scale,
+                "step {step}: u{i} {} with params, {} with consts",
+                a[i],
+                b[i]
+            );
         }
     }
     // And the interpreter, which reads the constants' values from the model, agrees.

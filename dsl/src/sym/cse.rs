@@ -279,6 +279,12 @@ impl<'a> Builder<'a> {
         self.emit(op)
     }
 
+    /// Makes `e` lower to `o` from now on (a stand-in symbol for a value already built).
+    pub fn bind(&mut self, e: ExprId, o: Operand) {
+        self.memo.insert((e, false), o);
+        self.memo.insert((e, true), o);
+    }
+
     /// The program so far.
     pub fn program(&self) -> &Program {
         &self.program

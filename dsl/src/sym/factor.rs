@@ -39,6 +39,12 @@ impl Exprs {
         self.factor_memo(e, &mut memo, true)
     }
 
+    /// [`factor`](Self::factor) with the memo kept by the caller, for several expressions
+    /// that share nodes.
+    pub(crate) fn factor_shared(&mut self, e: ExprId, memo: &mut HashMap<ExprId, ExprId>) -> ExprId {
+        self.factor_memo(e, memo, false)
+    }
+
     fn factor_memo(&mut self, e: ExprId, memo: &mut HashMap<ExprId, ExprId>, search: bool) -> ExprId {
         if let Some(&done) = memo.get(&e) {
             return done;

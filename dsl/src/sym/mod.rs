@@ -13,6 +13,7 @@ mod factor;
 mod interp;
 mod number;
 mod print;
+mod refactor;
 mod simplify;
 mod subst;
 
@@ -21,6 +22,7 @@ pub use expr::{ExprId, Exprs, Func, Node, SymbolId};
 pub use interp::Tape;
 pub use number::Number;
 pub use print::format_number;
+pub use refactor::refactor;
 pub use simplify::{FUNCTION_RULES, FunctionRule, Symmetry};
 
 /// The deepest expression the checker accepts. The passes are recursive; beyond this a
