@@ -467,7 +467,9 @@ fn in_shared_sums(ex: &mut Exprs, e: ExprId, factored: ExprId) -> Vec<ExprId> {
 
 /// Every controller's program refactored ([`crate::sym::refactor`]) while that makes it
 /// cheaper (each round can expose what the next one factors: on the two-link arm's `fl`,
-/// 284 operations, then 268, 264 and 263), its labels following their values. A pass of
+/// 284 operations, then 268, 264 and 263), its labels following their values (a label
+/// of a value merged into another's expression is dropped: `L_f^3 h`, read only by
+/// `e_3`, no longer a value of its own, saves operations). A pass of
 /// its own, after [`lower`], so that [`crate::compile`] runs it only on the version of a
 /// model it keeps.
 pub fn refactor_controllers(model: &Model, ir: &mut ModelIr) {
@@ -479,21 +481,19 @@ pub fn refactor_controllers(model: &Model, ir: &mut ModelIr) {
 fn refactored(model: &Model, c: &mut ControllerIr) {
     let params: Vec<SymbolId> = model.fixed_symbols();
     let varying = varying_symbols(model);
-    let keep: Vec<Operand> = c.labels.iter().map(|&(o, _)| o).collect();
     let cost = |p: &Program| (p.varying_operation_count(|s| params.contains(&s)), p.operation_count());
-    let mut best = (std::mem::take(&mut c.program), keep);
     for _ in 0..REFACTOR_ROUNDS {
-        let candidate = refactor(&model.exprs, &best.0, &varying, &best.1);
-        if cost(&candidate.0) >= cost(&best.0) {
+        let (program, map) = refactor(&model.exprs, &c.program, &varying);
+        if cost(&program) >= cost(&c.program) {
             break;
         }
-        best = candidate;
+        c.program = program;
+        // A label whose value was merged into the expression that read it goes with it.
+        c.labels.retain_mut(|(o, _)| match *o {
+            Operand::Temp(t) => map[t as usize].map(|new| *o = new).is_some(),
+            _ => true,
+        });
     }
-    let (program, kept) = best;
-    for ((o, _), k) in c.labels.iter_mut().zip(kept) {
-        *o = k;
-    }
-    c.program = program;
 }
 
 /// At most this many rounds of [`refactored`]: the gallery's laws gain nothing after three

@@ -77,11 +77,11 @@ fn paper_laws_operation_counts() {
         |rows: &[(&str, usize, usize)]| rows.iter().map(|&(n, a, b)| (n.to_string(), a, b)).collect::<Vec<_>>();
     assert_eq!(
         operation_counts(&text),
-        expect(&[("fl", 39, 18), ("ifl", 41, 18), ("sm", 23, 9), ("ism", 25, 9), ("pid", 5, 0)])
+        expect(&[("fl", 37, 18), ("ifl", 39, 18), ("sm", 23, 9), ("ism", 25, 9), ("pid", 5, 0)])
     );
     assert_eq!(
         operation_counts(&all_const(&text)),
-        expect(&[("fl", 30, 0), ("ifl", 33, 0), ("sm", 23, 0), ("ism", 25, 0), ("pid", 5, 0)])
+        expect(&[("fl", 30, 0), ("ifl", 33, 0), ("sm", 21, 0), ("ism", 23, 0), ("pid", 5, 0)])
     );
 }
 
@@ -175,8 +175,8 @@ fn refactored_programs_compute_the_expressions() {
         let fixed = model.fixed_symbols();
         let varying: Vec<SymbolId> =
             (0..model.exprs.symbol_count() as u32).map(SymbolId).filter(|s| !fixed.contains(s)).collect();
-        let (once, _) = refactor(&model.exprs, &program, &varying, &[]);
-        let (twice, _) = refactor(&model.exprs, &once, &varying, &[]);
+        let (once, _) = refactor(&model.exprs, &program, &varying);
+        let (twice, _) = refactor(&model.exprs, &once, &varying);
         if file.name.ends_with("two_link_flexible_arm.lie") {
             assert!(twice.operation_count() < program.operation_count(), "{}", program.operation_count());
         }

@@ -14,13 +14,14 @@ use super::cse::{Builder, Op, Operand, Program};
 use super::expr::{ExprId, Exprs, SymbolId};
 use std::collections::HashMap;
 
-/// `program` refactored (see the module doc), with `keep` (operands of `program` that must
-/// stay values, for labels) mapped to their operands in the result. `varying` are the
-/// symbols that change between evaluations, as for [`Builder::with_fixed`].
+/// `program` refactored (see the module doc), and where each of its values is in the
+/// result: `map[i]` for instruction `i` if it is still a value there (one read twice, or
+/// an output), `None` if it was merged into the expression that read it. `varying` are
+/// the symbols that change between evaluations, as for [`Builder::with_fixed`].
 ///
 /// Multiplying a region's products of sums out before factoring was tried too: on the
 /// gallery's models it never gave fewer operations, and sometimes more.
-pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId], keep: &[Operand]) -> (Program, Vec<Operand>) {
+pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId]) -> (Program, Vec<Option<Operand>>) {
     // A fresh arena with the same symbols (the same ids): the program's values are all
     // it holds, which is far less than the model's arena with its derivations.
     let mut ex = Exprs::new();
@@ -39,7 +40,7 @@ pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId], keep: &[
         }
     }
     let mut must = vec![false; n];
-    for t in program.outputs.iter().chain(keep).copied().filter_map(temp) {
+    for t in program.outputs.iter().copied().filter_map(temp) {
         must[t] = true;
     }
     let fixed = program.invariant_instructions(|s| !varying.contains(&s));
@@ -91,7 +92,7 @@ pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId], keep: &[
             }
         };
         expr.push(e);
-        // A value read twice is an atom, and so is what the caller must find again.
+        // A value read twice is an atom, and so is an output.
         // Parameter-only values read twice stay expressions: the builder groups them
         // again, and they are computed once either way.
         if (uses[i] > 1 && !fixed[i]) || must[i] {
@@ -115,11 +116,14 @@ pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId], keep: &[
         b.bind(stand_in, o);
         lowered.insert(i, o);
     }
-    let map = |o: Operand| match o {
-        Operand::Temp(t) => lowered[&(t as usize)],
-        o => o,
-    };
-    let outputs: Vec<Operand> = program.outputs.iter().map(|&o| map(o)).collect();
-    let kept: Vec<Operand> = keep.iter().map(|&o| map(o)).collect();
-    (b.finish(outputs), kept)
+    let outputs: Vec<Operand> = program
+        .outputs
+        .iter()
+        .map(|&o| match o {
+            Operand::Temp(t) => lowered[&(t as usize)],
+            o => o,
+        })
+        .collect();
+    let map = (0..n).map(|i| lowered.get(&i).copied()).collect();
+    (b.finish(outputs), map)
 }
