@@ -243,3 +243,35 @@ fn shared_divisors_become_reciprocals() {
     assert_eq!(shared.varying_operation_count(invariant), program.varying_operation_count(invariant));
     assert_eq!(shared.operation_count(), program.operation_count() + 1);
 }
+
+#[test]
+fn refactoring_factors_what_cse_left_as_values() {
+    // p = x*y, q = x*z, r = y*z are each an output; s = p + q + r is one too, and
+    // w = p*a + q*a + r*a is a*s, which lowering term by term does not see.
+    let ex = arena();
+    let [x, y, z, a] = [0, 1, 2, 3].map(|i| Operand::Symbol(SymbolId(i)));
+    let mut b = Builder::new(&ex);
+    let [p, q, r] = [(x, y), (x, z), (y, z)].map(|(u, v)| b.op(Op::Mul(u, v)));
+    let pq = b.op(Op::Add(p, q));
+    let s = b.op(Op::Add(pq, r));
+    let [pa, qa, ra] = [p, q, r].map(|t| b.op(Op::Mul(t, a)));
+    let w = b.op(Op::Add(pa, qa));
+    let w = b.op(Op::Add(w, ra));
+    let program = b.finish(vec![p, q, r, s, w]);
+    assert_eq!(program.operation_count(), 10);
+    let varying: Vec<SymbolId> = (0..5).map(SymbolId).collect();
+    let (refactored, map) = refactor(&ex, &program, &varying);
+    // p, q, r, s as before (5), w = a*s (1).
+    assert_eq!(refactored.operation_count(), 6, "{:?}", refactored.instructions);
+    for point in [[0.3, -1.2, 0.9, 2.5, 0.7], [1.7, 0.4, -3.0, -0.2, 5.0]] {
+        let (before, after) = (program.eval(&point), refactored.eval(&point));
+        for (i, (u, v)) in before.iter().zip(&after).enumerate() {
+            assert!((u - v).abs() <= 4.0 * f64::EPSILON * u.abs().max(1.0), "output {i}: {u} against {v}");
+        }
+    }
+    // The outputs are values of the new program; p*a, read once, is not.
+    let Operand::Temp(pa) = pa else { panic!("p*a is an instruction") };
+    assert!(map[pa as usize].is_none());
+    let Operand::Temp(s) = s else { panic!("s is an instruction") };
+    assert_eq!(map[s as usize], Some(refactored.outputs[3]));
+}
