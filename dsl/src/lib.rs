@@ -73,7 +73,7 @@ impl Compiled {
 /// version whose steps do fewer operations is kept (the folded one on a tie).
 ///
 /// The kept version's programs are then refactored ([`ir::refactor_controllers`]: the
-/// two-link arm's FL step from 284 operations to 263).
+/// two-link arm's FL step from 282 operations to 261).
 pub fn compile(file: &SourceFile, options: &lie::Options) -> Result<Compiled, Diagnostics> {
     let folded = compile_with(file, options, false)?;
     let model = &folded.analyzed.model;

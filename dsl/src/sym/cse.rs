@@ -560,6 +560,12 @@ impl Lowering<'_> {
         }
         let d = (!den.is_empty()).then(|| self.product_of(&den));
         self.reuse_products(&mut num);
+        if let Some(f) = fixed.filter(|_| negative && (!num.is_empty() || d.is_some())) {
+            // -(c x) as (-c) x: the negation is of the fixed part, computed once, not at
+            // every step (and exact, so the value is the same bits).
+            fixed = Some(self.emit(Op::Neg(f)));
+            negative = false;
+        }
         let mut acc = fixed;
         for v in num {
             acc = Some(match acc {
