@@ -469,9 +469,8 @@ fn in_shared_sums(ex: &mut Exprs, e: ExprId, factored: ExprId) -> Vec<ExprId> {
 /// cheaper (each round can expose what the next one factors: on the two-link arm's `fl`,
 /// 282 operations, then 266, 262 and 261), its labels following their values (a label
 /// of a value merged into another's expression is dropped: `L_f^3 h`, read only by
-/// `e_3`, no longer a value of its own, saves operations). A pass of
-/// its own, after [`lower`], so that [`crate::compile`] runs it only on the version of a
-/// model it keeps.
+/// `e_3`, no longer a value of its own, saves operations). A pass of its own, after
+/// [`lower`], so that [`crate::compile`] runs it only on the version of a model it keeps.
 pub fn refactor_controllers(model: &Model, ir: &mut ModelIr) {
     for c in &mut ir.controllers {
         refactored(model, c);
