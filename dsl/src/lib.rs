@@ -68,9 +68,10 @@ impl Compiled {
 /// against 37 with `param`s). But a large law can also lose the factored structure its
 /// symbols gave it: the two-link arm's FL law with every parameter `const` came to 497
 /// operations, against 284 with `param`s (before refactoring). So a model whose
-/// constants are at least as many as its parameters is also compiled with its constants kept as symbols
-/// ([`check::model_with`], their numbers written in by the generated code), and the
-/// version whose steps do fewer operations is kept (the folded one on a tie).
+/// constants are at least as many as its parameters is also compiled with its constants
+/// kept as symbols ([`check::model_with`], their numbers written in by the generated
+/// code), and the version whose steps do fewer operations is kept (the folded one on a
+/// tie).
 ///
 /// The kept version's programs are then refactored ([`ir::refactor_controllers`]: the
 /// two-link arm's FL step from 282 operations to 261).
