@@ -472,18 +472,17 @@ fn in_shared_sums(ex: &mut Exprs, e: ExprId, factored: ExprId) -> Vec<ExprId> {
 /// `e_3`, no longer a value of its own, saves operations). A pass of its own, after
 /// [`lower`], so that [`crate::compile`] runs it only on the version of a model it keeps.
 pub fn refactor_controllers(model: &Model, ir: &mut ModelIr) {
+    let params: Vec<SymbolId> = model.fixed_symbols();
+    let varying = varying_symbols(model);
     for c in &mut ir.controllers {
-        refactored(model, c);
+        refactored(&model.exprs, c, &params, &varying);
     }
 }
 
-fn refactored(model: &Model, c: &mut ControllerIr) {
-    let params: Vec<SymbolId> = model.fixed_symbols();
-    let varying = varying_symbols(model);
-    let cost = |p: &Program| (p.varying_operation_count(|s| params.contains(&s)), p.operation_count());
+fn refactored(exprs: &Exprs, c: &mut ControllerIr, params: &[SymbolId], varying: &[SymbolId]) {
     for _ in 0..REFACTOR_ROUNDS {
-        let (program, map) = refactor(&model.exprs, &c.program, &varying);
-        if cost(&program) >= cost(&c.program) {
+        let (program, map) = refactor(exprs, &c.program, varying);
+        if step_cost(&program, params) >= step_cost(&c.program, params) {
             break;
         }
         c.program = program;
@@ -545,8 +544,12 @@ fn varying_symbols(model: &Model) -> Vec<SymbolId> {
 /// Of two programs for the same outputs, the one with fewer operations per step (those
 /// not of the parameters alone), then fewer in all.
 fn cheaper_program<L>(a: (Program, L), b: (Program, L), params: &[SymbolId]) -> (Program, L) {
-    let cost = |(p, _): &(Program, L)| (p.varying_operation_count(|s| params.contains(&s)), p.operation_count());
-    if cost(&b) < cost(&a) { b } else { a }
+    if step_cost(&b.0, params) < step_cost(&a.0, params) { b } else { a }
+}
+
+/// What [`cheaper_program`] and [`refactored`] compare: (operations per step, in all).
+fn step_cost(p: &Program, params: &[SymbolId]) -> (usize, usize) {
+    (p.varying_operation_count(|s| params.contains(&s)), p.operation_count())
 }
 
 /// `c * x`, or `x` itself when `c` is 1.

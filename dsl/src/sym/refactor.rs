@@ -110,20 +110,19 @@ pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId]) -> (Prog
     let mut all_varying = varying.to_vec();
     all_varying.extend(atoms.iter().filter(|&&(i, _)| !fixed[i]).map(|&(_, s)| s));
     let mut b = Builder::with_fixed(&ex, all_varying);
-    let mut lowered: HashMap<usize, Operand> = HashMap::new();
+    let mut map: Vec<Option<Operand>> = vec![None; n];
     for ((&(i, _), &def), &stand_in) in atoms.iter().zip(&defs).zip(&stand_ins) {
         let o = b.lower(def);
         b.bind(stand_in, o);
-        lowered.insert(i, o);
+        map[i] = Some(o);
     }
     let outputs: Vec<Operand> = program
         .outputs
         .iter()
-        .map(|&o| match o {
-            Operand::Temp(t) => lowered[&(t as usize)],
-            o => o,
+        .map(|&o| match temp(o) {
+            Some(t) => map[t].expect("every output is an atom"),
+            None => o,
         })
         .collect();
-    let map = (0..n).map(|i| lowered.get(&i).copied()).collect();
     (b.finish(outputs), map)
 }
