@@ -41,6 +41,10 @@ pub struct ControllerIr {
     /// The model-specific half of the step; its outputs are listed by [`Finish`].
     pub program: Program,
     pub finish: Finish,
+    /// Whether the program's decoupling block is A(x)^-1 (in closed form,
+    /// [`Analysis::inverse`]), row by row, rather than A(x): cheaper when it simplifies, as
+    /// the runtime then has nothing to solve.
+    pub inverse: bool,
     /// Named gains, for docs and `inspect`: (name, value).
     pub gains: Vec<(String, Number)>,
     /// What some operands are (`L_f^2 h`, `e_0`, `σ`), for comments in the generated code.
@@ -97,10 +101,12 @@ pub fn lower(model: &mut Model, analysis: &Analysis, controllers: &[Controller])
     let integral_symbols: Vec<SymbolId> = (0..model.outputs.len())
         .map(|i| ex.symbol(&if i == 0 { "$integral".to_string() } else { format!("$integral{i}") }))
         .collect();
+    let (rows, inverse) = decoupling_rows(model, analysis);
     let controllers = controllers
         .iter()
         .map(|c| {
-            let ir = lower_controller(model, analysis, c, &reference_symbols, &integral_symbols);
+            let decoupling = Decoupling { rows: &rows, inverse };
+            let ir = lower_controller(model, analysis, c, decoupling, &reference_symbols, &integral_symbols);
             share_reciprocals(model, ir)
         })
         .collect();
@@ -200,10 +206,40 @@ fn channels<'a>(
         .collect()
 }
 
+/// The decoupling block a MIMO step computes: A(x) or its closed-form inverse, row by row.
+#[derive(Clone, Copy)]
+struct Decoupling<'a> {
+    rows: &'a [Vec<ExprId>],
+    inverse: bool,
+}
+
+/// A(x)^-1 when the analysis found it in closed form and the step computes it in no more
+/// operations than A(x) plus what the runtime's solve then adds (adj(A) / det A: m^2
+/// products and a division); else A(x).
+fn decoupling_rows(model: &Model, analysis: &Analysis) -> (Vec<Vec<ExprId>>, bool) {
+    let Some(inverse) = analysis.inverse.as_ref().filter(|_| analysis.outputs.len() > 1) else {
+        return (analysis.decoupling.clone(), false);
+    };
+    let fixed = model.fixed_symbols();
+    let lf: Vec<ExprId> = analysis.outputs.iter().flat_map(|o| o.lf.iter().copied()).collect();
+    let cost = |rows: &[Vec<ExprId>]| {
+        let mut b = Builder::with_fixed(&model.exprs, varying_symbols(model));
+        let outputs = lf.iter().chain(rows.iter().flatten()).map(|&e| b.lower(e)).collect();
+        b.finish(outputs).varying_operation_count(|s| fixed.contains(&s))
+    };
+    let m = inverse.len();
+    if cost(inverse) <= cost(&analysis.decoupling) + m * m + 1 {
+        (inverse.clone(), true)
+    } else {
+        (analysis.decoupling.clone(), false)
+    }
+}
+
 fn lower_controller(
     model: &mut Model,
     analysis: &Analysis,
     c: &Controller,
+    decoupling: Decoupling,
     reference: &[SymbolId],
     integral: &[SymbolId],
 ) -> ControllerIr {
@@ -227,7 +263,7 @@ fn lower_controller(
             for ch in &channels {
                 let (r, refs, name) = (ch.r, &ch.refs, &ch.name);
                 let z: Vec<Operand> = ch.out.lf.iter().map(|&e| b.lower(e)).collect();
-                let row: Vec<Operand> = ch.out.lg_lf.iter().map(|&e| b.lower(e)).collect();
+                let row: Vec<Operand> = decoupling.rows[ch.index].iter().map(|&e| b.lower(e)).collect();
                 // e_k = L_f^k h - y*^(k)
                 let errors: Vec<Operand> = (0..r).map(|k| b.op(Op::Sub(z[k], refs[k]))).collect();
                 // v = y*^(r) - sum_k c_k e_k   (- c_0 ∫e, the others shifted, with the integral)
@@ -245,7 +281,7 @@ fn lower_controller(
                 }
                 // (L_f^r h may be 0: then v is the numerator.)
                 let numerator = if z[r] == constant(Number::ZERO) { v } else { b.op(Op::Sub(v, z[r])) };
-                labels.extend(lie_labels(model, ch, &z, &row));
+                labels.extend(lie_labels(model, ch, &z, &row, decoupling.inverse));
                 labels
                     .extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))));
                 let what =
@@ -299,7 +335,14 @@ fn lower_controller(
                 let finish =
                     Finish::Fl { integral: has_integral.then(|| poly.iter().map(|p| p.coefficients[0]).collect()) };
                 let (program, labels) = structured;
-                return ControllerIr { controller: c.clone(), program, finish, gains, labels };
+                return ControllerIr {
+                    controller: c.clone(),
+                    program,
+                    finish,
+                    inverse: decoupling.inverse,
+                    gains,
+                    labels,
+                };
             }
             let merged = {
                 let ex = &mut model.exprs;
@@ -318,7 +361,7 @@ fn lower_controller(
                 let (mut numerators, mut rows, mut e0s, mut labels) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
                 for (ch, &root) in channels.iter().zip(&roots) {
                     let n = b.lower(root);
-                    let row: Vec<Operand> = ch.out.lg_lf.iter().map(|&e| b.lower(e)).collect();
+                    let row: Vec<Operand> = decoupling.rows[ch.index].iter().map(|&e| b.lower(e)).collect();
                     // e_0 only feeds the integral: without one it is not computed.
                     let e0 = if *has_integral {
                         let z0 = b.lower(ch.out.lf[0]);
@@ -334,7 +377,7 @@ fn lower_controller(
                         format!("v_{} - L_f^{} {}", ch.index, ch.r, ch.name)
                     };
                     labels.push((n, format!("{what}, with the gains multiplied into the Lie derivatives")));
-                    labels.extend(decoupling_labels(model, ch, &row));
+                    labels.extend(decoupling_labels(model, ch, &row, decoupling.inverse));
                     numerators.push(n);
                     rows.extend(row);
                     e0s.push(e0);
@@ -354,7 +397,7 @@ fn lower_controller(
                 // L_f^r h only enters the equivalent control.
                 let needed = if *equivalent { r + 1 } else { r };
                 let z: Vec<Operand> = ch.out.lf[..needed].iter().map(|&e| b.lower(e)).collect();
-                let row: Vec<Operand> = ch.out.lg_lf.iter().map(|&e| b.lower(e)).collect();
+                let row: Vec<Operand> = decoupling.rows[ch.index].iter().map(|&e| b.lower(e)).collect();
                 let errors: Vec<Operand> = (0..r).map(|k| b.op(Op::Sub(z[k], refs[k]))).collect();
                 // σ = sum_k α_k q^(k), α_deg = 1, with q = e_0 (q = ∫e with the integral):
                 // q^(k) is e_k (e_(k-1) with the integral, and q itself is ∫e).
@@ -385,7 +428,7 @@ fn lower_controller(
                 } else {
                     constant(Number::ZERO)
                 };
-                labels.extend(lie_labels(model, ch, &z, &row));
+                labels.extend(lie_labels(model, ch, &z, &row, decoupling.inverse));
                 labels
                     .extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))));
                 let of = if m == 1 { String::new() } else { format!(" of {name}") };
@@ -425,7 +468,7 @@ fn lower_controller(
             (b.finish(vec![base, e]), Finish::Pid { ki: *ki }, labels)
         }
     };
-    ControllerIr { controller: c.clone(), program, finish, gains, labels }
+    ControllerIr { controller: c.clone(), program, finish, inverse: decoupling.inverse, gains, labels }
 }
 
 /// `e` (an expanded sum) written in the sums of two symbols that its factored form
@@ -513,25 +556,34 @@ fn share_reciprocals(model: &Model, mut c: ControllerIr) -> ControllerIr {
 }
 
 /// `L_f^k h` for the Lie derivatives' operands, and the decoupling row's.
-fn lie_labels(model: &Model, ch: &Channel, z: &[Operand], row: &[Operand]) -> Vec<(Operand, String)> {
+fn lie_labels(model: &Model, ch: &Channel, z: &[Operand], row: &[Operand], inverse: bool) -> Vec<(Operand, String)> {
     let name = &ch.name;
     let mut labels: Vec<(Operand, String)> = z
         .iter()
         .enumerate()
         .map(|(k, &o)| (o, if k == 0 { name.to_string() } else { format!("L_f^{k} {name}") }))
         .collect();
-    labels.extend(decoupling_labels(model, ch, row));
+    labels.extend(decoupling_labels(model, ch, row, inverse));
     labels
 }
 
-/// `L_g L_f^(r-1) h`, or with several outputs `A[i][j] = L_uj L_f^(r_i-1) y_i`.
-fn decoupling_labels(model: &Model, ch: &Channel, row: &[Operand]) -> Vec<(Operand, String)> {
+/// `L_g L_f^(r-1) h`, or with several outputs `A[i][j] = L_uj L_f^(r_i-1) y_i` (row `i`
+/// of A^-1, `A^-1[i][j] = d u_i / d v_j`, when the block is the inverse).
+fn decoupling_labels(model: &Model, ch: &Channel, row: &[Operand], inverse: bool) -> Vec<(Operand, String)> {
     if row.len() == 1 && ch.name == "h" {
         return vec![(row[0], format!("L_g L_f^{} h", ch.r - 1))];
     }
     row.iter()
         .enumerate()
-        .map(|(j, &o)| (o, format!("A[{}][{j}] = L_{} L_f^{} {}", ch.index, model.inputs[j].name, ch.r - 1, ch.name)))
+        .map(|(j, &o)| {
+            let i = ch.index;
+            let what = if inverse {
+                format!("A^-1[{i}][{j}] = d {} / d v_{j}", model.inputs[i].name)
+            } else {
+                format!("A[{i}][{j}] = L_{} L_f^{} {}", model.inputs[j].name, ch.r - 1, ch.name)
+            };
+            (o, what)
+        })
         .collect()
 }
 

@@ -9,7 +9,8 @@
 //! - [`sym`]: our own symbolic engine (hash-consed canonical DAG, differentiation,
 //!   printing, CSE into straight-line [`sym::Program`]s).
 //! - [`lie`]: Lie derivatives, relative degree, decoupling matrix, singularities;
-//!   [`zero_dynamics`]: their stability, linearized at the operating point.
+//!   [`zero_dynamics`]: their stability, linearized at the operating point;
+//!   [`inverse`]: the decoupling matrix's inverse in closed form, when it simplifies.
 //! - [`synth`]: each `controller` block checked and turned into a law with exact gains.
 //! - [`ir`]: the straight-line programs of the plant and of each controller's step.
 //! - [`emit`]: those programs as Rust tokens (the only module, with [`macro_entry`],
@@ -22,6 +23,7 @@
 pub mod check;
 pub mod diag;
 pub mod emit;
+pub mod inverse;
 pub mod ir;
 pub mod lie;
 pub mod macro_entry;

@@ -55,6 +55,9 @@ pub struct Analysis {
     pub decoupling: Vec<Vec<ExprId>>,
     /// `det(decoupling)` for a square system up to 3x3 (the entry itself when 1x1).
     pub determinant: Option<ExprId>,
+    /// A(x)^-1 row by row, for a 2x2 or 3x3 A whose inverse simplifies
+    /// ([`crate::inverse`]: A^-1 = J K^-1 D(q) for links driven through springs).
+    pub inverse: Option<Vec<Vec<ExprId>>>,
     pub relative_degree: Vec<usize>,
     /// `n - sum r_i` (0 when full-state linearizable).
     pub zero_dynamics_dimension: usize,
@@ -112,6 +115,12 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
     let square = decoupling.len() == model.inputs.len();
     let determinant =
         if square && decoupling.len() <= 3 { Some(determinant(&mut model.exprs, &decoupling)) } else { None };
+    let inverse = if square {
+        let fixed = model.fixed_symbols();
+        crate::inverse::closed_form(&mut model.exprs, &decoupling, &fixed)
+    } else {
+        None
+    };
     let singularity = match determinant {
         Some(det) => find_singularity(model, det, &values, &search_box, &mut rng),
         None => Singularity::None,
@@ -158,6 +167,7 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
         outputs,
         decoupling,
         determinant,
+        inverse,
         relative_degree,
         zero_dynamics_dimension: n.saturating_sub(total),
         zero_dynamics,

@@ -87,7 +87,7 @@ fn paper_laws_operation_counts() {
 
 /// A model whose parameters are all `const` is never worse than with `param`s: the
 /// two-link arm's laws, folded before anything is derived, came to 497 operations per FL
-/// step against 284 with `param`s (261 now, refactored); `compile` also derives them with
+/// step against 284 with `param`s (257 now, refactored, A^-1 in closed form); `compile` also derives them with
 /// the constants as symbols and keeps that version. The generated code has no `Params`
 /// field for them and writes their numbers, and gives what the `param` version gives.
 #[test]
@@ -102,9 +102,9 @@ fn constants_never_cost_more_than_parameters() {
         assert!(c <= p, "{name}: {c} operations per step with consts, {p} with params");
     }
     // The counts docs/performance.md and docs/comparison.md report (284, 288 and 292
-    // before session 8).
+    // before session 8, 261, 265 and 269 before session 9's closed-form A^-1).
     let steps: Vec<usize> = with_params.iter().map(|&(_, p, _)| p).collect();
-    assert_eq!(steps, [261, 265, 269]);
+    assert_eq!(steps, [257, 261, 265]);
 
     let file = liectl_dsl::source::SourceFile::new("two_link_flexible_arm.lie", consts);
     let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");

@@ -5,7 +5,7 @@ mod common;
 
 use liectl_dsl::lie::Singularity;
 use liectl_dsl::source::SourceFile;
-use liectl_dsl::sym::{Builder, ExprId, SymbolId};
+use liectl_dsl::sym::ExprId;
 use liectl_dsl::zero_dynamics::{Stability, Verdict};
 
 fn model(input_gain: &str) -> String {
@@ -135,39 +135,78 @@ fn an_origin_that_is_not_an_equilibrium_gets_no_verdict() {
     assert!(warning.notes.iter().any(|n| n.contains("not an equilibrium")), "{:?}", warning.notes);
 }
 
-/// Why A(x)^-1 is applied numerically, in the runtime, and not symbolically (its entries
-/// as expressions CSE'd with the rest of the step): for the two-link arm, the symbolic
-/// determinant det A(x) (as the analysis forms it, expanded) costs more per step, on top of
-/// everything the step already computes, than the numerical one (2 products and a
-/// difference of A's values), and the adjugate is the same few operations either way; the
-/// runtime needs A itself for the condition estimate anyway.
+/// A^-1 at random states and parameters (every parameter scaled by a factor in
+/// [0.5, 2], so that the identity behind the closed form is checked for other values than
+/// the file's) times A is the identity.
+fn assert_inverse(a: &liectl_dsl::Analyzed, points: usize) {
+    let ex = &a.model.exprs;
+    let inverse = a.analysis.inverse.as_ref().expect("a closed-form inverse");
+    let m = inverse.len();
+    let mut rng = common::Rng(0x1_2345);
+    let defaults = a.model.default_symbol_values();
+    for _ in 0..points {
+        let mut values = defaults.clone();
+        for p in &a.model.params {
+            values[p.symbol.0 as usize] *= rng.uniform(0.5, 2.0);
+        }
+        for s in &a.model.states {
+            values[s.symbol.0 as usize] = rng.uniform(-3.0, 3.0);
+        }
+        let at = |e: ExprId| ex.eval_at(e, &values);
+        for i in 0..m {
+            for j in 0..m {
+                let product: f64 = (0..m).map(|k| at(inverse[i][k]) * at(a.analysis.decoupling[k][j])).sum();
+                let scale: f64 = (0..m).map(|k| (at(inverse[i][k]) * at(a.analysis.decoupling[k][j])).abs()).sum();
+                let expected = if i == j { 1.0 } else { 0.0 };
+                assert!((product - expected).abs() <= 1e-13 * scale.max(1.0), "({i}, {j}): {product}");
+            }
+        }
+    }
+}
+
+/// The two-link arm's A(x) = D(q2)^-1 diag(k1/J1, k2/J2): its inverse is found in
+/// closed form, diag(J1/k1, J2/k2) D(q2), from the model as written and from its
+/// Lagrangian, and the controllers' steps compute it instead of A (no solve at run time).
 #[test]
-fn the_numerical_inverse_is_cheaper_than_the_symbolic_one_on_the_two_link_arm() {
-    let file = common::load(&common::examples_dir().join("two_link_flexible_arm.lie"));
-    let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
-    let model = &compiled.analyzed.model;
-    let analysis = &compiled.analyzed.analysis;
-    let params: Vec<SymbolId> = model.params.iter().map(|p| p.symbol).collect();
-    let varying: Vec<SymbolId> =
-        (0..model.exprs.symbol_count() as u32).map(SymbolId).filter(|s| !params.contains(s)).collect();
-    // The per-step cost of lowering `roots` together.
-    let per_step = |roots: &[ExprId]| {
-        let mut b = Builder::with_fixed(&model.exprs, varying.clone());
-        let outputs = roots.iter().map(|&r| b.lower(r)).collect();
-        b.finish(outputs).varying_operation_count(|s| params.contains(&s))
-    };
-    let mut step: Vec<ExprId> = analysis.outputs.iter().flat_map(|o| o.lf.iter().copied()).collect();
-    step.extend(analysis.decoupling.iter().flatten());
-    let without = per_step(&step);
-    step.push(analysis.determinant.expect("2x2"));
-    let with_det = per_step(&step);
-    let symbolic_det = with_det - without;
-    let numeric_det = 3;
-    eprintln!(
-        "two-link: L_f^k h and A(x) take {without} operations per step; the symbolic det A adds {symbolic_det}, the numerical one {numeric_det}"
-    );
-    assert!(symbolic_det > numeric_det, "{symbolic_det}");
-    // And the controller's program is the one with A's entries as outputs, not A^-1's.
-    let fl = compiled.ir.controllers.iter().find(|c| c.controller.name == "fl").unwrap();
-    assert_eq!(fl.program.outputs.len(), 2 + 4 + 2);
+fn the_two_link_arm_s_decoupling_matrix_has_a_closed_form_inverse() {
+    for name in ["two_link_flexible_arm.lie", "two_link_flexible_arm_el.lie"] {
+        let file = common::load(&common::examples_dir().join(name));
+        let a = common::analyzed(&file);
+        assert_inverse(&a, 200);
+        let printed: Vec<String> =
+            a.analysis.inverse.as_ref().unwrap().iter().flatten().map(|&e| a.model.exprs.print(e)).collect();
+        if name == "two_link_flexible_arm.lie" {
+            assert_eq!(
+                printed,
+                [
+                    "J1*(I1 + I2 + m1*lc1^2 + m2*(l1^2 + lc2^2 + 2*l1*lc2*cos(q2)))/k1",
+                    "J1*(I2 + m2*(lc2^2 + l1*lc2*cos(q2)))/k1",
+                    "J2*(I2 + m2*(lc2^2 + l1*lc2*cos(q2)))/k2",
+                    "J2*(I2 + m2*lc2^2)/k2",
+                ]
+            );
+        }
+        let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
+        for c in &compiled.ir.controllers {
+            assert!(c.inverse, "{name}: {}", c.controller.name);
+        }
+    }
+}
+
+/// A constant decoupling matrix inverts in closed form too; one whose determinant
+/// depends on the state with no common denominator to cancel is left to the runtime.
+#[test]
+fn a_closed_form_inverse_only_where_it_simplifies() {
+    let controller = "controller fl : fl { poly.y1 = (s + 2)^2; poly.y2 = (s + 3)^2 }\n";
+    for (gain, closed) in [("3", true), ("1 + x1^2", false)] {
+        let file = SourceFile::new("mimo.lie", model(gain) + controller);
+        let a = common::analyzed(&file);
+        assert_eq!(a.analysis.inverse.is_some(), closed, "{gain}");
+        if closed {
+            assert_inverse(&a, 20);
+        }
+        let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
+        assert_eq!(compiled.ir.controllers.len(), 1);
+        assert_eq!(compiled.ir.controllers[0].inverse, closed, "{gain}");
+    }
 }

@@ -155,6 +155,30 @@ mod tests {
     }
 
     #[test]
+    fn a_closed_form_inverse_gives_the_solve_s_inputs() {
+        let limits = [LIMITS; 2];
+        let a = [[2.0, -0.5], [0.25, 1.5]];
+        let b = crate::decoupling::invert(&a).unwrap();
+        let n = [3.0, -4.0];
+        let (solved, solved_inverse) = solve_and_saturate(n, Decoupling::Matrix(&a), 1e-9, limits);
+        let (given, given_inverse) = solve_and_saturate(n, Decoupling::Inverse(&b.inverse), 1e-9, limits);
+        assert_eq!(given_inverse, b.inverse);
+        assert_eq!(solved_inverse, b.inverse);
+        for j in 0..2 {
+            assert!((given.value[j] - solved.value[j]).abs() < 1e-15, "{given:?} {solved:?}");
+        }
+        assert!((given.rcond / solved.rcond - 1.0).abs() < 1e-15 && given.status == Status::empty());
+        // A singular or non-finite inverse, or one too ill-conditioned: the safe outputs.
+        let (out, _) = solve_and_saturate(n, Decoupling::Inverse(&[[1.0, 2.0], [2.0, 4.0]]), 1e-9, limits);
+        assert_eq!((out.value, out.status), ([0.0; 2], Status::SINGULAR));
+        let (out, _) = solve_and_saturate(n, Decoupling::Inverse(&[[f64::NAN, 0.0], [0.0, 1.0]]), 1e-9, limits);
+        assert_eq!((out.value, out.status), ([0.0; 2], Status::NON_FINITE));
+        let (out, _) = solve_and_saturate(n, Decoupling::Inverse(&[[1.0, 1.0], [1.0, 1.0 + 1e-12]]), 1e-9, limits);
+        assert_eq!(out.status, Status::SINGULAR);
+        assert!(out.rcond > 0.0 && out.rcond < 1e-9);
+    }
+
+    #[test]
     fn twisting_term_is_odd_in_sigma() {
         assert_eq!(twisting_term(4.0, 3.0, 0.5), 0.5 - 6.0);
         assert_eq!(twisting_term(-4.0, 3.0, 0.5), 0.5 + 6.0);
@@ -297,21 +321,39 @@ pub fn fault_all<T: Real, const M: usize>(limits: [Limits<T>; M], flag: Status) 
     Outputs { value: safe, unsaturated: safe, status: flag, rcond: T::ZERO }
 }
 
+/// The decoupling matrix as a MIMO step computed it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Decoupling<'a, T, const M: usize> {
+    /// A(x), `[i][j]` = L_uj L_f^(r_i - 1) y_i: solved at every step.
+    Matrix(&'a [[T; M]; M]),
+    /// A(x)^-1, `[j][i]` = d u_j / d v_i, where the compiler found it in closed form
+    /// (`liectl_dsl::inverse`): u = A^-1 n with no solve, the condition estimated from
+    /// A^-1 itself.
+    Inverse(&'a [[T; M]; M]),
+}
+
 /// u = A^-1 numerator, each entry saturated to its input's limits, and A^-1 (for the
 /// integral states' anti-windup). A non-finite numerator or matrix is `NON_FINITE`; a
-/// matrix that cannot be inverted, or whose reciprocal condition number is below
-/// `min_rcond`, is `SINGULAR`: every input at its safe output.
+/// matrix that cannot be inverted (an inverse that is singular), or whose reciprocal
+/// condition number is below `min_rcond`, is `SINGULAR`: every input at its safe output.
 pub fn solve_and_saturate<T: Real, const M: usize>(
     numerator: [T; M],
-    decoupling: &[[T; M]; M],
+    decoupling: Decoupling<'_, T, M>,
     min_rcond: T,
     limits: [Limits<T>; M],
 ) -> (Outputs<T, M>, [[T; M]; M]) {
     let none = [[T::ZERO; M]; M];
-    if !all_finite(&numerator) || !decoupling.iter().all(|row| all_finite(row)) {
+    let (Decoupling::Matrix(entries) | Decoupling::Inverse(entries)) = decoupling;
+    if !all_finite(&numerator) || !entries.iter().all(|row| all_finite(row)) {
         return (fault_all(limits, Status::NON_FINITE), none);
     }
-    let Some(inverse) = crate::decoupling::invert(decoupling) else {
+    let inverse = match decoupling {
+        Decoupling::Matrix(a) => crate::decoupling::invert(a),
+        Decoupling::Inverse(b) => {
+            crate::decoupling::condition(b).map(|rcond| crate::decoupling::Inverse { inverse: *b, rcond })
+        }
+    };
+    let Some(inverse) = inverse else {
         return (fault_all(limits, Status::SINGULAR), none);
     };
     if inverse.rcond.is_nan() || inverse.rcond < min_rcond {
@@ -372,12 +414,12 @@ fn scaled_columns<T: Real, const M: usize>(inverse: &[[T; M]; M], c: &[T; M]) ->
 }
 
 /// The end of a MIMO feedback-linearizing step: u = A(x)^-1 (v - b(x)), given
-/// `numerator[i]` = v_i - L_f^(r_i) h_i and A(x) = `decoupling`. With integrals (IFL),
+/// `numerator[i]` = v_i - L_f^(r_i) h_i and A(x) or its inverse (`decoupling`). With integrals (IFL),
 /// `integral` is (∫e, c_0 per output): ∫e_i moves by e_0i dt, unless that winds up a
 /// saturated input.
 pub fn finish_fl_mimo<T: Real, const M: usize>(
     numerator: [T; M],
-    decoupling: &[[T; M]; M],
+    decoupling: Decoupling<'_, T, M>,
     e0: [T; M],
     integral: Option<(&mut [T; M], [T; M])>,
     min_rcond: T,
@@ -413,7 +455,7 @@ pub struct TwistingAll<'a, T, const M: usize> {
 pub fn finish_sta_mimo<T: Real, const M: usize>(
     sigma: [T; M],
     numerator: [T; M],
-    decoupling: &[[T; M]; M],
+    decoupling: Decoupling<'_, T, M>,
     e0: [T; M],
     twisting: TwistingAll<'_, T, M>,
     min_rcond: T,

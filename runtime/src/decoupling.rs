@@ -3,12 +3,13 @@
 //! factorization with partial pivoting beyond, and with the reciprocal condition number
 //! that tells a usable inverse from a near-singular one.
 //!
-//! Why numerically and not symbolically: the generated code evaluates A(x) and
-//! b(x) = L_f^r h as straight-line code, and this module solves u = A^-1 (v - b). A
-//! symbolic A^-1 costs the same arithmetic for the adjugate, and its determinant, built
-//! from the entries' rational expressions, is larger than the few products of the entries'
-//! values (measured on the two-link arm in `dsl/tests/mimo.rs`); and the condition
-//! estimate needs A itself anyway.
+//! The generated code evaluates A(x) and b(x) = L_f^r h as straight-line code, and this
+//! module solves u = A^-1 (v - b): a symbolic A^-1 in general costs the same arithmetic
+//! for the adjugate, and its determinant, built from the entries' rational expressions,
+//! is larger than the few products of the entries' values. Where A^-1 simplifies (links
+//! driven through springs: A = D(q)^-1 K J^-1, so A^-1 = J K^-1 D(q)) the compiler emits
+//! A^-1 itself (`liectl_dsl::inverse`), and [`condition`] estimates the condition from
+//! it: nothing is solved.
 //!
 //! Invariant: nothing here panics or allocates; a singular or non-finite matrix gives
 //! `None`, never a NaN.
@@ -80,12 +81,24 @@ pub fn closed_form<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<[[T; M]; 
     Some(adjugate_over(&cofactor, det))
 }
 
-/// The common case of [`invert`] for M <= 3, on A unscaled: A^-1 = adj(A) / det A and
-/// rcond = |det A| / (‖A‖₁ ‖adj A‖₁), as ‖A^-1‖₁ = ‖adj A‖₁ / |det A| (and ‖adj A‖₁, the
-/// largest column sum of the transposed cofactors, is their largest row sum). `None`,
-/// so that `invert` scales A first, unless det A is a normal number and the norms'
-/// product finite: products of huge entries overflow, of tiny ones lose their digits.
+/// The common case of [`invert`] for M <= 3, on A unscaled: A^-1 = adj(A) / det A with
+/// [`unscaled_condition`]'s rcond. `None`, so that `invert` scales A first, where that
+/// says so or A^-1 overflows.
 fn unscaled<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<Inverse<T, M>> {
+    let (cofactor, det, rcond) = unscaled_condition(a)?;
+    let inverse = adjugate_over(&cofactor, det);
+    if !inverse.iter().flatten().all(|v| v.is_finite()) {
+        return None;
+    }
+    Some(Inverse { inverse, rcond })
+}
+
+/// A's cofactors, det A and rcond = |det A| / (‖A‖₁ ‖adj A‖₁) for M <= 3, A unscaled, as
+/// ‖A^-1‖₁ = ‖adj A‖₁ / |det A| (and ‖adj A‖₁, the largest column sum of the transposed
+/// cofactors, is their largest row sum). `None` unless det A is a normal number and the
+/// norms' product finite: products of huge entries overflow, of tiny ones lose their
+/// digits.
+fn unscaled_condition<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<([[T; M]; M], T, T)> {
     let cofactor = cofactors(a)?;
     let det = determinant(a, &cofactor);
     // NaN fails the comparison too.
@@ -98,11 +111,27 @@ fn unscaled<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<Inverse<T, M>> {
     if !norms.is_finite() {
         return None;
     }
-    let inverse = adjugate_over(&cofactor, det);
-    if !inverse.iter().flatten().all(|v| v.is_finite()) {
-        return None;
+    Some((cofactor, det, det.abs() / norms))
+}
+
+/// A's reciprocal condition number in the 1-norm from A^-1 = `inverse` alone, for a step
+/// that computed A^-1 in closed form (no solve): ‖A‖₁ ‖A^-1‖₁ is the same product for
+/// A^-1, so this is [`invert`]'s rcond of `inverse`, without forming A. `None` when
+/// `inverse` is singular (A unbounded) or not finite.
+///
+/// ```
+/// use liectl_runtime::decoupling::{condition, invert};
+/// let a = [[2.0, 1.0], [1.0, 1.0]];
+/// let inv = invert(&a).unwrap();
+/// assert_eq!(condition(&inv.inverse), Some(inv.rcond));
+/// ```
+pub fn condition<T: Real, const M: usize>(inverse: &[[T; M]; M]) -> Option<T> {
+    if M <= 3 {
+        if let Some((_, _, rcond)) = unscaled_condition(inverse) {
+            return Some(rcond);
+        }
     }
-    Some(Inverse { inverse, rcond: det.abs() / norms })
+    invert(inverse).map(|i| i.rcond)
 }
 
 /// The signed cofactors C_ij of A for M = 1, 2, 3 (`None` beyond).
@@ -388,6 +417,35 @@ mod tests {
             }
             assert!((fast.rcond / rcond - 1.0).abs() <= 1e-13 / rcond, "{a:?}: {} against {rcond}", fast.rcond);
         }
+    }
+
+    fn condition_from_the_inverse_agrees<const M: usize>(rng: &mut Rng) {
+        for _ in 0..300 {
+            let a: [[f64; M]; M] = rng.matrix();
+            let inv = invert(&a).unwrap();
+            let from_inverse = condition(&inv.inverse).expect("an inverse is regular");
+            // rcond(A) = rcond(A^-1), each to about eps / rcond.
+            assert!((from_inverse / inv.rcond - 1.0).abs() <= 1e-12 / inv.rcond, "{a:?}");
+        }
+    }
+
+    #[test]
+    fn the_condition_of_a_matrix_is_that_of_its_inverse() {
+        let mut rng = Rng(0xc0d1);
+        condition_from_the_inverse_agrees::<1>(&mut rng);
+        condition_from_the_inverse_agrees::<2>(&mut rng);
+        condition_from_the_inverse_agrees::<3>(&mut rng);
+        condition_from_the_inverse_agrees::<4>(&mut rng);
+        // [1 1; 1 1+d]^-1 has rcond d/(2 + d)^2, as [1 1; 1 1+d] itself.
+        let d = 1e-6;
+        let b = [[(1.0 + d) / d, -1.0 / d], [-1.0 / d, 1.0 / d]];
+        assert!((condition(&b).unwrap() / (d / (2.0 + d) / (2.0 + d)) - 1.0).abs() < 1e-6);
+        // Huge entries take the scaled path; a singular "inverse" (A unbounded) or a
+        // non-finite one has none.
+        assert_eq!(condition(&[[1e200, 0.0], [0.0, 2e200]]), Some(0.5));
+        assert_eq!(condition(&[[1.0, 2.0], [2.0, 4.0]]), None);
+        assert_eq!(condition(&[[f64::NAN, 0.0], [0.0, 1.0]]), None);
+        assert_eq!(condition(&[[f64::INFINITY, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), None);
     }
 
     #[test]

@@ -30,6 +30,10 @@ pub struct Report {
     pub lie: Vec<LieEntry>,
     /// `decoupling[i][j]` = L_gj L_f^(r_i - 1) h_i, in `.lie` syntax.
     pub decoupling: Vec<Vec<String>>,
+    /// A(x)^-1 in closed form, where it simplifies (`liectl_dsl::inverse`): what the
+    /// MIMO steps compute instead of solving with A.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inverse: Option<Vec<Vec<String>>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub values: Option<Vec<ValueEntry>>,
     pub warnings: Vec<String>,
@@ -334,6 +338,7 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>) ->
         }),
         lie,
         decoupling: analysis.decoupling.iter().map(|row| row.iter().map(print).collect()).collect(),
+        inverse: analysis.inverse.as_ref().map(|b| b.iter().map(|row| row.iter().map(print).collect()).collect()),
         values,
         warnings: analyzed.diagnostics.warnings().map(|d| d.message.clone()).collect(),
         singularity: singularity_text(analyzed),
@@ -437,6 +442,12 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
         let _ = writeln!(out, "\ndecoupling matrix A(x), A[i][j] = L_gj L_f^(r_i-1) h_i:");
         for row in &report.decoupling {
             let _ = writeln!(out, "  [ {} ]", row.join(",  "));
+        }
+        if let Some(inverse) = &report.inverse {
+            let _ = writeln!(out, "its inverse in closed form, which the steps compute (no solve at run time):");
+            for row in inverse {
+                let _ = writeln!(out, "  [ {} ]", row.join(",  "));
+            }
         }
     }
     let total: usize = analysis.relative_degree.iter().sum();

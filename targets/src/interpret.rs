@@ -10,7 +10,7 @@
 use liectl_dsl::Compiled;
 use liectl_dsl::ir::{ControllerIr, Finish};
 use liectl_dsl::sym::{SymbolId, Tape};
-use liectl_runtime::control::{self, InternalState, InternalStates, Twisting, TwistingAll};
+use liectl_runtime::control::{self, Decoupling, InternalState, InternalStates, Twisting, TwistingAll};
 use liectl_runtime::{Limits, Status, Telemetry};
 
 /// One controller block of a model, run without compiling anything.
@@ -259,6 +259,7 @@ impl Interpreted {
         let o = &self.outputs;
         let take = |at: usize| -> [f64; M] { std::array::from_fn(|i| o[at + i]) };
         let matrix = |at: usize| -> [[f64; M]; M] { std::array::from_fn(|i| take(at + i * M)) };
+        let inverse = self.ir.inverse;
         let numbers = |v: &[f64]| -> [f64; M] { std::array::from_fn(|i| v[i]) };
         let limits: [Limits<f64>; M] = std::array::from_fn(|i| self.limits[i]);
         let mut states = InternalStates::<f64, M>::default();
@@ -270,8 +271,16 @@ impl Interpreted {
         let (out, sigma) = match &self.finish {
             FinishValues::Fl { integral } => {
                 let integral = integral.as_ref().map(|c0| (&mut states.integral, numbers(c0)));
-                let out =
-                    control::finish_fl_mimo(take(0), &matrix(M), take(M + M * M), integral, min_rcond, dt, limits);
+                let a = matrix(M);
+                let out = control::finish_fl_mimo(
+                    take(0),
+                    decoupling(&a, inverse),
+                    take(M + M * M),
+                    integral,
+                    min_rcond,
+                    dt,
+                    limits,
+                );
                 (out, [0.0; M])
             }
             FinishValues::Sta { a, w, integral } => {
@@ -282,10 +291,11 @@ impl Interpreted {
                     nu: &mut states.twisting,
                     integral: integral.as_ref().map(|alpha0| (&mut states.integral, numbers(alpha0))),
                 };
+                let a = matrix(2 * M);
                 let out = control::finish_sta_mimo(
                     sigma,
                     take(M),
-                    &matrix(2 * M),
+                    decoupling(&a, inverse),
                     take(2 * M + M * M),
                     twisting,
                     min_rcond,
@@ -305,6 +315,12 @@ impl Interpreted {
         u[..M].copy_from_slice(&out.value);
         out.status
     }
+}
+
+/// The program's decoupling block as the runtime takes it: A(x), or A(x)^-1 when the
+/// compiler found it in closed form.
+fn decoupling<const M: usize>(entries: &[[f64; M]; M], inverse: bool) -> Decoupling<'_, f64, M> {
+    if inverse { Decoupling::Inverse(entries) } else { Decoupling::Matrix(entries) }
 }
 
 impl crate::sim::SimController for Interpreted {

@@ -142,8 +142,10 @@ fn two_link_sta(bencher: divan::Bencher) {
     bench_two_link(bencher, arm::Sta::new(arm::Params::default()));
 }
 
-/// The runtime's half of a two-link step alone: A(x)^-1 with its condition estimate, and
-/// u = A^-1 n (A at `two_link_inputs`'s state, the numerators of the same size as there).
+/// What the runtime's half of a two-link step was before session 9 (A(x)^-1 with its
+/// condition estimate, and u = A^-1 n; A at `two_link_inputs`'s state, the numerators of
+/// the same size as there), and what it is since the step computes A^-1 in closed form
+/// (`two_link_closed_form_inverse`: the condition estimated from A^-1, then u = A^-1 n).
 #[divan::bench]
 fn two_link_solve(bencher: divan::Bencher) {
     let (x, _) = two_link_inputs();
@@ -152,5 +154,16 @@ fn two_link_solve(bencher: divan::Bencher) {
     bencher.bench_local(|| {
         let inverse = liectl_runtime::decoupling::invert(black_box(&a)).expect("A is regular there");
         liectl_runtime::decoupling::apply(&inverse.inverse, black_box(&[1500.0, -900.0]))
+    });
+}
+
+#[divan::bench]
+fn two_link_closed_form_inverse(bencher: divan::Bencher) {
+    let (x, _) = two_link_inputs();
+    let lie = arm::lie(&arm::Params::<f64>::default(), &x);
+    let b = liectl_runtime::decoupling::invert(&lie.decoupling).expect("A is regular there").inverse;
+    bencher.bench_local(|| {
+        let rcond = liectl_runtime::decoupling::condition(black_box(&b)).expect("regular");
+        (liectl_runtime::decoupling::apply(black_box(&b), black_box(&[1500.0, -900.0])), rcond)
     });
 }

@@ -37,7 +37,7 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
         if let Some(first) = variant.iter().position(|v| *v) {
             step_comments.insert(
                 first,
-                format!("{}: {}", what_it_computes(&c.finish, mimo), super::operations(step_operations)),
+                format!("{}: {}", what_it_computes(&c.finish, mimo, c.inverse), super::operations(step_operations)),
             );
         }
         if let Some(first) = invariant.iter().position(|v| *v) {
@@ -287,7 +287,11 @@ fn finish_mimo(c: &ControllerIr, o: &[TokenStream], m: usize) -> (TokenStream, T
     };
     let matrix = |flat: &[TokenStream]| {
         let rows: Vec<TokenStream> = flat.chunks(m).map(array).collect();
-        quote!(&[#(#rows),*])
+        if c.inverse {
+            quote!(::liectl_runtime::control::Decoupling::Inverse(&[#(#rows),*]))
+        } else {
+            quote!(::liectl_runtime::control::Decoupling::Matrix(&[#(#rows),*]))
+        }
     };
     let integral = |gains: Option<&Vec<crate::sym::Number>>| match gains {
         Some(g) => {
@@ -329,7 +333,16 @@ fn finish_mimo(c: &ControllerIr, o: &[TokenStream], m: usize) -> (TokenStream, T
     }
 }
 
-fn what_it_computes(finish: &Finish, mimo: bool) -> &'static str {
+fn what_it_computes(finish: &Finish, mimo: bool, inverse: bool) -> &'static str {
+    if inverse {
+        return match finish {
+            Finish::Fl { integral: None } => "v_i - L_f^(r_i) h_i and the inverse decoupling matrix A(x)^-1",
+            Finish::Fl { .. } => "v_i - L_f^(r_i) h_i, the inverse decoupling matrix A(x)^-1 and e_0 of each output",
+            _ => {
+                "the sliding variables, the equivalent controls, the inverse decoupling matrix A(x)^-1 and e_0 of each output"
+            }
+        };
+    }
     match (finish, mimo) {
         (Finish::Fl { integral: None }, false) => "v - L_f^r h and L_g L_f^(r-1) h",
         (Finish::Fl { .. }, false) => "v - L_f^r h, L_g L_f^(r-1) h and e_0",
