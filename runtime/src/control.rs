@@ -74,9 +74,10 @@ pub struct Output<T> {
     pub status: Status,
 }
 
-/// Whether every value is finite.
+/// Whether every value is finite: the sum of every `v - v` (0 for a finite value, NaN
+/// for NaN or an infinity) is 0, checked once, without a branch per value.
 pub fn all_finite<T: Real>(values: &[T]) -> bool {
-    values.iter().all(|v| v.is_finite())
+    values.iter().fold(T::ZERO, |sum, &v| sum + (v - v)) == T::ZERO
 }
 
 /// The safe output, with `flag` set.
@@ -336,6 +337,7 @@ pub enum Decoupling<'a, T, const M: usize> {
 /// integral states' anti-windup). A non-finite numerator or matrix is `NON_FINITE`; a
 /// matrix that cannot be inverted (an inverse that is singular), or whose reciprocal
 /// condition number is below `min_rcond`, is `SINGULAR`: every input at its safe output.
+#[inline]
 pub fn solve_and_saturate<T: Real, const M: usize>(
     numerator: [T; M],
     decoupling: Decoupling<'_, T, M>,
@@ -417,6 +419,7 @@ fn scaled_columns<T: Real, const M: usize>(inverse: &[[T; M]; M], c: &[T; M]) ->
 /// `numerator[i]` = v_i - L_f^(r_i) h_i and A(x) or its inverse (`decoupling`). With integrals (IFL),
 /// `integral` is (∫e, c_0 per output): ∫e_i moves by e_0i dt, unless that winds up a
 /// saturated input.
+#[inline]
 pub fn finish_fl_mimo<T: Real, const M: usize>(
     numerator: [T; M],
     decoupling: Decoupling<'_, T, M>,
@@ -452,6 +455,7 @@ pub struct TwistingAll<'a, T, const M: usize> {
 /// anti-windup.
 // The twisting gains and states are one argument; the rest are the law's own inputs.
 #[allow(clippy::too_many_arguments)]
+#[inline]
 pub fn finish_sta_mimo<T: Real, const M: usize>(
     sigma: [T; M],
     numerator: [T; M],
