@@ -53,7 +53,8 @@ pub struct ControllerIr {
 
 /// How the runtime finishes a step, with the program's outputs in this order. With m
 /// outputs, each "per output" item is m outputs (output 0's first), and the decoupling
-/// matrix A is m x m outputs, row by row (one entry, L_g L_f^(r-1) h, for m = 1).
+/// matrix A is m x m outputs, row by row (one entry, L_g L_f^(r-1) h, for m = 1), or
+/// A^-1 row by row where [`ControllerIr::inverse`] says so.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Finish {
     /// Outputs: [numerator v_i - L_f^r_i h_i per output, A, e_0 per output]. `c0` per

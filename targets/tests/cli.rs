@@ -216,3 +216,19 @@ fn inspect_reports_the_compiled_form_of_an_all_const_model() {
         }
     }
 }
+
+/// The two-link arm's decoupling matrix and, below it, the closed-form inverse the steps
+/// compute (in the text and in the JSON); a SISO model has no `inverse` entry.
+#[test]
+fn inspect_prints_the_closed_form_inverse() {
+    let path = example("two_link_flexible_arm.lie");
+    let out = liectl(&["inspect", path.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let at = text.find("its inverse in closed form").unwrap_or_else(|| panic!("{text}"));
+    assert!(text[at..].contains("J2*(I2 + m2*lc2^2)/k2 ]"), "{text}");
+    let v = json(&["inspect", path.to_str().unwrap(), "--json"]);
+    assert_eq!(v["inverse"][1][1], "J2*(I2 + m2*lc2^2)/k2", "{v}");
+    let v = json(&["inspect", example("flexible_joint.lie").to_str().unwrap(), "--json"]);
+    assert!(v.get("inverse").is_none(), "{v}");
+}
