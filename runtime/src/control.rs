@@ -76,6 +76,8 @@ pub struct Output<T> {
 
 /// Whether every value is finite: the sum of every `v - v` (0 for a finite value, NaN
 /// for NaN or an infinity) is 0, checked once, without a branch per value.
+// `v - v` is the test itself, not a mistake.
+#[allow(clippy::eq_op)]
 pub fn all_finite<T: Real>(values: &[T]) -> bool {
     values.iter().fold(T::ZERO, |sum, &v| sum + (v - v)) == T::ZERO
 }
