@@ -13,6 +13,9 @@
 //! Only 2x2 and 3x3 (the closed forms the runtime has too); a failed identity is `None`,
 //! never a wrong inverse: expanded polynomials that cancel to zero are equal, and what
 //! does not cancel (an identity only a trigonometric rule would show) is left numerical.
+//! For 3x3, adj(N) / d is not divided out (that would take polynomial division), so the
+//! inverse is right but seldom cheaper than solving (`tests/models/three_inputs.lie`);
+//! `ir` emits whichever costs less per step.
 
 use crate::sym::{ExprId, Exprs, Node, SymbolId};
 use std::collections::HashMap;

@@ -210,3 +210,17 @@ fn a_closed_form_inverse_only_where_it_simplifies() {
         assert_eq!(compiled.ir.controllers[0].inverse, closed, "{gain}");
     }
 }
+
+/// 3x3: A = adj(D) / det D for a symmetric D(x) (`tests/models/three_inputs.lie`). The
+/// identity det(adj D) = (det D)^2 holds, so A^-1 = adj(adj D) / det D is found and is
+/// A's inverse, but the quotient is not divided out (that would take polynomial
+/// division): it costs more per step than solving with A, and the steps keep A.
+#[test]
+fn a_three_by_three_inverse_is_found_and_kept_only_if_cheaper() {
+    let file = common::load(&common::examples_dir().join("../tests/models/three_inputs.lie"));
+    let a = common::analyzed(&file);
+    assert_eq!(a.analysis.inverse.as_ref().map(|b| b.len()), Some(3));
+    assert_inverse(&a, 100);
+    let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
+    assert!(compiled.ir.controllers.iter().all(|c| !c.inverse));
+}
