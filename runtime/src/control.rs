@@ -176,6 +176,11 @@ mod tests {
         assert_eq!((out.value, out.status), ([0.0; 2], Status::SINGULAR));
         let (out, _) = solve_and_saturate(n, Decoupling::Inverse(&[[f64::NAN, 0.0], [0.0, 1.0]]), 1e-9, limits);
         assert_eq!((out.value, out.status), ([0.0; 2], Status::NON_FINITE));
+        let (out, _) = solve_and_saturate(n, Decoupling::Inverse(&[[f64::INFINITY, 0.0], [0.0, 1.0]]), 1e-9, limits);
+        assert_eq!((out.value, out.status), ([0.0; 2], Status::SINGULAR));
+        let (out, _) =
+            solve_and_saturate([f64::NAN, 0.0], Decoupling::Inverse(&[[f64::INFINITY, 0.0], [0.0, 1.0]]), 1e-9, limits);
+        assert_eq!(out.status, Status::NON_FINITE);
         let (out, _) = solve_and_saturate(n, Decoupling::Inverse(&[[1.0, 1.0], [1.0, 1.0 + 1e-12]]), 1e-9, limits);
         assert_eq!(out.status, Status::SINGULAR);
         assert!(out.rcond > 0.0 && out.rcond < 1e-9);
@@ -349,7 +354,12 @@ pub fn solve_and_saturate<T: Real, const M: usize>(
     let none = [[T::ZERO; M]; M];
     let (Decoupling::Matrix(entries) | Decoupling::Inverse(entries)) = decoupling;
     if !all_finite(&numerator) || !entries.iter().all(|row| all_finite(row)) {
-        return (fault_all(limits, Status::NON_FINITE), none);
+        // An infinite entry of A^-1 (no NaN anywhere) is a singular A: a parameter that
+        // zeroes a row of A (a stiffness set to 0) divides by 0 in A^-1's closed form.
+        let unbounded = matches!(decoupling, Decoupling::Inverse(_))
+            && all_finite(&numerator)
+            && !entries.iter().flatten().any(|v| v.is_nan());
+        return (fault_all(limits, if unbounded { Status::SINGULAR } else { Status::NON_FINITE }), none);
     }
     let inverse = match decoupling {
         Decoupling::Matrix(a) => crate::decoupling::invert(a),

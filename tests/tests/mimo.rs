@@ -242,6 +242,30 @@ fn a_near_singular_decoupling_matrix_gives_the_safe_output_and_a_flag() {
     assert_eq!(u, [1.0, 0.0]);
 }
 
+/// A stiffness set to 0 decouples a motor from its link: A(x) loses a row, and the
+/// closed-form A^-1 the step computes divides by k1 = 0. The step flags it `SINGULAR`
+/// with the safe outputs, as a solve would, and so does the interpreter.
+#[test]
+fn a_zero_stiffness_is_a_singular_decoupling_matrix() {
+    let (x, r) = arm_sample(&mut Rng(5));
+    let p = arm::Params::<f64> { k1: 0.0, ..Default::default() };
+    let compiled = compiled("../examples/two_link_flexible_arm.lie");
+    let mut fl = arm::Fl::new(p);
+    let mut sta = arm::Sta::new(p);
+    for (u, status) in [(fl.step(&x, &r, 1e-3), fl.status()), (sta.step(&x, &r, 1e-3), sta.status())] {
+        assert_eq!((u, status), ([0.0, 0.0], Status::SINGULAR));
+    }
+    let mut interpreted = Interpreted::new(&compiled, "fl").unwrap();
+    assert!(interpreted.set_param("k1", 0.0));
+    let mut u = [1.0; 2];
+    assert_eq!(interpreted.step(&x, &r, 1e-3, &mut u), Status::SINGULAR);
+    assert_eq!(u, [0.0, 0.0]);
+    // Back to the file's stiffness: solved again.
+    fl.set_params(arm::Params::default());
+    fl.step(&x, &r, 1e-3);
+    assert!(!fl.status().contains(Status::SINGULAR), "{}", fl.status());
+}
+
 #[test]
 fn f32_two_link_steps_agree_with_f64() {
     let p32 = arm::Params::<f32>::default();
