@@ -511,7 +511,7 @@ fn in_shared_sums(ex: &mut Exprs, e: ExprId, factored: ExprId) -> Vec<ExprId> {
 
 /// Every controller's program refactored ([`crate::sym::refactor`]) while that makes it
 /// cheaper (each round can expose what the next one factors: on the two-link arm's `fl`,
-/// 282 operations, then 266, 262 and 261), its labels following their values (a label
+/// 278 operations, then 262, 258 and 257), its labels following their values (a label
 /// of a value merged into another's expression is dropped: `L_f^3 h`, read only by
 /// `e_3`, no longer a value of its own, saves operations). A pass of its own, after
 /// [`lower`], so that [`crate::compile`] runs it only on the version of a model it keeps.

@@ -76,7 +76,7 @@ impl Compiled {
 /// tie).
 ///
 /// The kept version's programs are then refactored ([`ir::refactor_controllers`]: the
-/// two-link arm's FL step from 282 operations to 261).
+/// two-link arm's FL step from 278 operations to 257).
 pub fn compile(file: &SourceFile, options: &lie::Options) -> Result<Compiled, Diagnostics> {
     let folded = compile_with(file, options, false)?;
     let model = &folded.analyzed.model;
