@@ -10,7 +10,8 @@
 //!   printing, CSE into straight-line [`sym::Program`]s).
 //! - [`lie`]: Lie derivatives, relative degree, decoupling matrix, singularities;
 //!   [`zero_dynamics`]: their stability, linearized at the operating point;
-//!   [`inverse`]: the decoupling matrix's inverse in closed form, when it simplifies.
+//!   [`inverse`]: the decoupling matrix's inverse in closed form, when it simplifies;
+//!   [`rest`]: the state at which the outputs rest (for scenarios).
 //! - [`synth`]: each `controller` block checked and turned into a law with exact gains.
 //! - [`ir`]: the straight-line programs of the plant and of each controller's step.
 //! - [`emit`]: those programs as Rust tokens (the only module, with [`macro_entry`],
@@ -28,6 +29,7 @@ pub mod ir;
 pub mod lie;
 pub mod macro_entry;
 pub mod model;
+pub mod rest;
 pub mod source;
 pub mod sym;
 pub mod syntax;

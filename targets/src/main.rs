@@ -103,7 +103,7 @@ enum Command {
         #[arg(long, value_name = "PATH")]
         runtime: Option<PathBuf>,
         /// The scenario the QEMU firmware runs (TOML; docs/scenarios.md); default: each
-        /// output moved from 0 to 0.5 in 1 s, 5 s at 1 ms.
+        /// output moved from 0 to 0.5 in 2 s, 5 s at 1 ms, from rest.
         #[arg(long, value_name = "SCENARIO.toml")]
         scenario: Option<PathBuf>,
     },
@@ -213,8 +213,7 @@ fn firmware_command(path: &Path, float: Option<FloatArg>, dir: &Path, args: Firm
             Err(e) => return usage_error(format_args!("cannot read `{}`: {e}", p.display())),
         },
         None => {
-            let outputs: Vec<String> = analyzed.model.outputs.iter().map(|o| o.name.clone()).collect();
-            let text = firmware::default_scenario(&outputs);
+            let text = firmware::default_scenario(&compiled);
             (SourceFile::new("<default scenario>", text), PathBuf::from("."), "the default scenario".to_string())
         }
     };

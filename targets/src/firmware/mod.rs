@@ -126,14 +126,28 @@ pub fn relative_path(from: &Path, to: &Path) -> String {
     if parts.is_empty() { ".".to_string() } else { parts.join("/") }
 }
 
-/// The scenario used without `--scenario`: 5 s at 1 ms, the state starting at 0 and seen
-/// as it is, each output moved from 0 to 0.5 over 1 s from t = 1 s.
-pub fn default_scenario(outputs: &[String]) -> String {
+/// The scenario used without `--scenario`: 5 s at 1 ms, each output moved from 0 to 0.5
+/// over 2 s from t = 1 s, the state seen as it is, starting at rest with every output at 0
+/// ([`liectl_dsl::rest::rest_state`]; the two-link arm's rotors wound up against gravity)
+/// or, where no rest state is found, at 0.
+pub fn default_scenario(compiled: &Compiled) -> String {
+    let model = &compiled.analyzed.model;
     let mut text = String::from(
         "# liectl emit's default scenario (no --scenario given)\nduration = 5.0\nsample_time = 0.001\nsubsteps = 10\n",
     );
-    for name in outputs {
-        let _ = write!(text, "\n[reference.{name}]\nmoves = [{{ at = 1.0, duration = 1.0, to = 0.5 }}]\n");
+    let rest = liectl_dsl::rest::rest_state(compiled, &vec![0.0; model.outputs.len()]);
+    let start: Vec<(&str, f64)> = match &rest {
+        Some(x) => model.states.iter().zip(x).filter(|(_, v)| **v != 0.0).map(|(s, &v)| (s.name.as_str(), v)).collect(),
+        None => Vec::new(),
+    };
+    if !start.is_empty() {
+        text.push_str("\n# at rest with every output at 0\n[initial]\n");
+        for (name, v) in start {
+            let _ = writeln!(text, "{name} = {v:?}");
+        }
+    }
+    for o in &model.outputs {
+        let _ = write!(text, "\n[reference.{}]\nmoves = [{{ at = 1.0, duration = 2.0, to = 0.5 }}]\n", o.name);
     }
     text
 }
@@ -366,6 +380,30 @@ mod tests {
         assert_eq!(relative_path(Path::new("/tmp/x"), Path::new("/srv/liectl/runtime")), "../../srv/liectl/runtime");
         assert_eq!(relative_path(Path::new("/a"), Path::new("/a")), ".");
         assert_eq!(relative_path(Path::new("/a"), Path::new("/a/b")), "b");
+    }
+
+    /// The two-link arm starts at rest, its rotors wound up against gravity, and every
+    /// controller tracks the default move without saturating its ±10 N m (from x = 0,
+    /// with the 1 s move of before, the links fell and `fl` saturated, 0.15 rad off).
+    #[test]
+    fn the_default_scenario_starts_at_rest_and_is_tracked() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/two_link_flexible_arm.lie");
+        let file = liectl_dsl::source::SourceFile::read(&path).unwrap();
+        let compiled = liectl_dsl::compile(&file, &Default::default()).unwrap();
+        let text = default_scenario(&compiled);
+        assert!(text.contains("[initial]\nth1 = 0.1986525\nth2 = 0.05232"), "{text}");
+        let scenario = liectl_dsl::source::SourceFile::new("<default scenario>", text);
+        let sim = liectl_targets::sim::Simulation::load(&compiled.analyzed, &scenario, Path::new(".")).unwrap();
+        for name in ["fl", "ifl", "sta"] {
+            let mut c = liectl_targets::interpret::Interpreted::new(&compiled, name).unwrap();
+            let summary = sim.run(&mut c).summary;
+            assert!(summary.status.is_empty(), "{name}: {:?}", summary.status);
+            assert!(summary.max_abs_error < 2e-3 && summary.peak_input < 9.0, "{name}: {summary:?}");
+        }
+        // A model with no rest state at y = 0 (the maglev's gap of 0) starts at 0, as before.
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/maglev.lie");
+        let compiled = liectl_dsl::compile(&liectl_dsl::source::SourceFile::read(&path).unwrap(), &Default::default());
+        assert!(!default_scenario(&compiled.unwrap()).contains("[initial]"));
     }
 
     #[test]
