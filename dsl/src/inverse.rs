@@ -13,9 +13,11 @@
 //! Only 2x2 and 3x3 (the closed forms the runtime has too); a failed identity is `None`,
 //! never a wrong inverse: expanded polynomials that cancel to zero are equal, and what
 //! does not cancel (an identity only a trigonometric rule would show) is left numerical.
-//! For 3x3, adj(N) / d is not divided out (that would take polynomial division), so the
-//! inverse is right but seldom cheaper than solving (`tests/models/three_inputs.lie`);
-//! `ir` emits whichever costs less per step.
+//! For 3x3, each entry of adj(N) is divided by d as a polynomial in the varying atoms
+//! (pseudo-division, exact or not at all): for links driven through springs adj(N) =
+//! det(D) adj(K') D, so A^-1 is again a few products of D's entries
+//! (`tests/models/three_inputs.lie`); an entry d does not divide stays over d, and `ir`
+//! emits whichever of A and A^-1 costs less per step.
 
 use crate::sym::{ExprId, Exprs, Node, SymbolId};
 use std::collections::HashMap;
@@ -46,15 +48,157 @@ fn over(exprs: &mut Exprs, a: &[Vec<ExprId>], d: ExprId, fixed: &[SymbolId]) -> 
         return None;
     }
     let c = fixed_ratio(exprs, det, d_power, fixed)?;
-    // 1 / (c d^(m-2)).
-    let scale = {
-        let power = exprs.int(m as i64 - 2);
-        let d_rest = exprs.pow(d, power);
-        let denominator = exprs.mul2(c, d_rest);
-        let one = exprs.one();
-        exprs.div(one, denominator)
+    let one = exprs.one();
+    let inverse_c = exprs.div(one, c);
+    // 3x3: each cofactor of N divided by d exactly where it can be (polynomial division;
+    // for links driven through springs adj(N) = det(D) adj(K') D), else over d.
+    let entry = |exprs: &mut Exprs, cofactor: ExprId| -> ExprId {
+        if m == 2 || d == one {
+            return exprs.mul2(cofactor, inverse_c);
+        }
+        match exact_quotient(exprs, cofactor, d, fixed) {
+            Some(q) => exprs.mul2(q, inverse_c),
+            None => {
+                let over_d = exprs.div(cofactor, d);
+                exprs.mul2(over_d, inverse_c)
+            }
+        }
     };
-    Some((0..m).map(|j| (0..m).map(|i| exprs.mul2(cofactors[i][j], scale)).collect()).collect())
+    Some((0..m).map(|j| (0..m).map(|i| entry(exprs, cofactors[i][j])).collect()).collect())
+}
+
+/// A monomial of the varying atoms: (atom, positive exponent), sorted by atom.
+type Monomial = Vec<(ExprId, i64)>;
+
+/// `e` expanded as a polynomial in its varying factors (each a positive integer power of
+/// an atom), coefficients of the fixed symbols; `None` for a negative or fractional power
+/// of a varying factor (not a polynomial).
+fn polynomial(exprs: &mut Exprs, e: ExprId, fixed: &[SymbolId]) -> Option<Vec<(Monomial, ExprId)>> {
+    let mut out = Vec::new();
+    for (v, c) in groups(exprs, e, fixed) {
+        let factors: Vec<ExprId> = match exprs.node(v) {
+            Node::Mul(fs) => fs.to_vec(),
+            Node::Num(_) => Vec::new(),
+            _ => vec![v],
+        };
+        if exprs.is_zero(c) {
+            continue;
+        }
+        let mut monomial = Vec::new();
+        for f in factors {
+            let (base, exponent) = exprs.split_power(f);
+            let k = exprs.as_number(exponent).and_then(|n| n.as_integer()).filter(|&k| k > 0)?;
+            monomial.push((base, i64::try_from(k).ok()?));
+        }
+        monomial.sort();
+        out.push((monomial, c));
+    }
+    Some(out)
+}
+
+/// Graded lexicographic (a monomial order: compatible with products): the total degree
+/// first, then the exponents atom by atom, in the atoms' order, a missing atom's being 0.
+fn graded(a: &Monomial, b: &Monomial) -> std::cmp::Ordering {
+    let degree = |m: &Monomial| m.iter().map(|&(_, k)| k).sum::<i64>();
+    degree(a).cmp(&degree(b)).then_with(|| {
+        let mut atoms: Vec<ExprId> = a.iter().chain(b).map(|&(x, _)| x).collect();
+        atoms.sort();
+        atoms.dedup();
+        let exponent = |m: &Monomial, x: ExprId| m.iter().find(|&&(y, _)| y == x).map_or(0, |&(_, k)| k);
+        atoms
+            .iter()
+            .map(|&x| exponent(a, x).cmp(&exponent(b, x)))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+    })
+}
+
+/// `a / b` for monomials, if `b` divides `a`.
+fn monomial_quotient(a: &Monomial, b: &Monomial) -> Option<Monomial> {
+    let mut out = a.clone();
+    for &(atom, k) in b {
+        let entry = out.iter_mut().find(|(x, _)| *x == atom)?;
+        if entry.1 < k {
+            return None;
+        }
+        entry.1 -= k;
+    }
+    out.retain(|&(_, k)| k > 0);
+    Some(out)
+}
+
+fn monomial_product(a: &Monomial, b: &Monomial) -> Monomial {
+    let mut out = a.clone();
+    for &(atom, k) in b {
+        match out.iter_mut().find(|(x, _)| *x == atom) {
+            Some(entry) => entry.1 += k,
+            None => out.push((atom, k)),
+        }
+    }
+    out.sort();
+    out
+}
+
+/// At most this many division steps (each removes a leading term of the remainder).
+const MAX_DIVISION_STEPS: usize = 64;
+
+/// p / d when d divides p exactly as polynomials in the varying atoms: pseudo-division,
+/// c_d^k p = q d with c_d d's leading coefficient, so that the coefficients stay free of
+/// divisions until the end, and the remainder's coefficients tested for zero expanded.
+fn exact_quotient(exprs: &mut Exprs, p: ExprId, d: ExprId, fixed: &[SymbolId]) -> Option<ExprId> {
+    let divisor = polynomial(exprs, d, fixed)?;
+    let (lead, lead_c) = divisor.iter().max_by(|a, b| graded(&a.0, &b.0))?.clone();
+    let mut remainder = polynomial(exprs, p, fixed)?;
+    let mut quotient: Vec<(Monomial, ExprId)> = Vec::new();
+    // After k steps: c_d^k p = quotient d + remainder.
+    for k in 0..MAX_DIVISION_STEPS {
+        if remainder.is_empty() {
+            let one = exprs.one();
+            let power = exprs.int(k as i64);
+            let lead_power = exprs.pow(lead_c, power);
+            let scale = exprs.div(one, lead_power);
+            let terms: Vec<ExprId> = quotient
+                .iter()
+                .map(|(m, c)| {
+                    let mut factors = vec![*c, scale];
+                    for &(atom, e) in m {
+                        let e = exprs.int(e);
+                        factors.push(exprs.pow(atom, e));
+                    }
+                    exprs.mul(&factors)
+                })
+                .collect();
+            let q = exprs.add(&terms);
+            return Some(exprs.factor(q));
+        }
+        let (top, top_c) = remainder.iter().max_by(|a, b| graded(&a.0, &b.0))?.clone();
+        let t = monomial_quotient(&top, &lead)?;
+        // remainder <- c_d remainder - top_c t d;  quotient <- c_d quotient + top_c t.
+        let mut next: Vec<(Monomial, ExprId)> =
+            remainder.iter().map(|(m, c)| (m.clone(), exprs.mul2(lead_c, *c))).collect();
+        for (m, c) in &divisor {
+            let product = monomial_product(&t, m);
+            let term = exprs.mul2(top_c, *c);
+            let term = exprs.neg(term);
+            match next.iter_mut().find(|(x, _)| *x == product) {
+                Some(entry) => entry.1 = exprs.add2(entry.1, term),
+                None => next.push((product, term)),
+            }
+        }
+        remainder = next
+            .into_iter()
+            .filter_map(|(m, c)| {
+                let c = exprs.expand(c);
+                (!exprs.is_zero(c)).then_some((m, c))
+            })
+            .collect();
+        quotient = quotient.into_iter().map(|(m, c)| (m, exprs.mul2(lead_c, c))).collect();
+        match quotient.iter_mut().find(|(x, _)| *x == t) {
+            Some(entry) => entry.1 = exprs.add2(entry.1, top_c),
+            None => quotient.push((t, top_c)),
+        }
+    }
+    None
 }
 
 /// The signed cofactor C_ij of the 2x2 or 3x3 matrix `n`.

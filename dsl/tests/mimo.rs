@@ -212,15 +212,21 @@ fn a_closed_form_inverse_only_where_it_simplifies() {
 }
 
 /// 3x3: A = adj(D) / det D for a symmetric D(x) (`tests/models/three_inputs.lie`). The
-/// identity det(adj D) = (det D)^2 holds, so A^-1 = adj(adj D) / det D is found and is
-/// A's inverse, but the quotient is not divided out (that would take polynomial
-/// division): it costs more per step than solving with A, and the steps keep A.
+/// identity det(adj D) = (det D)^2 holds, so A^-1 = adj(adj D) / det D, and each entry
+/// of adj(adj D) = det(D) D divides by det D as a polynomial: A^-1 is D itself, which the
+/// steps compute (14 operations where solving with A's values took 34 and the runtime's
+/// 3x3 inverse).
 #[test]
-fn a_three_by_three_inverse_is_found_and_kept_only_if_cheaper() {
+fn a_three_by_three_inverse_divides_out_to_d() {
     let file = common::load(&common::examples_dir().join("../tests/models/three_inputs.lie"));
     let a = common::analyzed(&file);
-    assert_eq!(a.analysis.inverse.as_ref().map(|b| b.len()), Some(3));
     assert_inverse(&a, 100);
+    let printed: Vec<String> =
+        a.analysis.inverse.as_ref().unwrap().iter().flatten().map(|&e| a.model.exprs.print(e)).collect();
+    assert_eq!(printed, ["p1 + cos(x1)", "p2", "0", "p2", "p3 + x2^2", "p4*cos(x3)", "0", "p4*cos(x3)", "p5"]);
     let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
-    assert!(compiled.ir.controllers.iter().all(|c| !c.inverse));
+    let fl = &compiled.ir.controllers[0];
+    assert!(fl.inverse);
+    let fixed = compiled.analyzed.model.fixed_symbols();
+    assert_eq!(fl.program.varying_operation_count(|s| fixed.contains(&s)), 14);
 }

@@ -5,6 +5,7 @@
 use liectl_runtime::Controller;
 use liectl_tests::flexible_joint as fj;
 use liectl_tests::flexible_joint_pendulum as pendulum;
+use liectl_tests::three_inputs as three;
 use liectl_tests::two_link_flexible_arm as arm;
 use liectl_tests::two_masses as masses;
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -62,7 +63,7 @@ fn run<C: Controller<f64, 4, 1, 5>>(mut c: C) -> usize {
 /// 100,000 steps of a two-input controller along a moving reference, resetting now and
 /// then; `x` follows the inputs a little so the law sees changing states (and, for the two
 /// masses, x1 crosses the singular line x1 = 1).
-fn run_mimo<C: Controller<f64, N, 2, R>, const N: usize, const R: usize>(mut c: C) -> usize {
+fn run_mimo<C: Controller<f64, N, M, R>, const N: usize, const M: usize, const R: usize>(mut c: C) -> usize {
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut x = [0.0; N];
     let mut sum = 0.0;
@@ -71,11 +72,11 @@ fn run_mimo<C: Controller<f64, N, 2, R>, const N: usize, const R: usize>(mut c: 
         let t = k as f64 * 1e-3;
         let reference: [f64; R] = std::array::from_fn(|i| 0.3 * (t + i as f64).sin());
         let u = c.step(&x, &reference, 1e-3);
-        sum += u[0] + u[1];
+        sum += u.iter().sum::<f64>();
         x[0] = 1.0 + 0.5 * (t * 0.7).sin();
         x[1] += 1e-5 * u[0];
         x[2] = 0.2 * (t * 2.0).cos();
-        x[N - 1] += 1e-5 * u[1];
+        x[N - 1] += 1e-5 * u[M - 1];
         flagged += usize::from(!c.status().is_empty());
         if k % 1000 == 0 {
             c.reset();
@@ -117,6 +118,9 @@ fn no_mimo_step_allocates() {
     assert_eq!(run_mimo(masses::Fl::new(p)), 0, "two masses fl");
     assert_eq!(run_mimo(masses::Ifl::new(p)), 0, "two masses ifl");
     assert_eq!(run_mimo(masses::Sta::new(p)), 0, "two masses sta");
+    let p = three::Params::<f64>::default();
+    assert_eq!(run_mimo(three::Fl::new(p)), 0, "three inputs fl");
+    assert_eq!(run_mimo(three::Ifl::new(p)), 0, "three inputs ifl");
 }
 
 #[test]

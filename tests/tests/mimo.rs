@@ -9,6 +9,7 @@ use common::{Rng, close, compiled};
 use liectl_runtime::{Controller, Status};
 use liectl_targets::interpret::Interpreted;
 use liectl_tests::four_channels as four;
+use liectl_tests::three_inputs as three;
 use liectl_tests::two_link_flexible_arm as arm;
 use liectl_tests::two_masses as masses;
 
@@ -148,6 +149,37 @@ fn two_masses_generated_steps_match_the_interpreter() {
     assert!(fl > 1000, "{fl}");
     compare(&compiled, "ifl", masses::Ifl::new(p), masses::Ifl::telemetries, masses::Ifl::rcond, &mut sample, 2000);
     compare(&compiled, "sta", masses::Sta::new(p), masses::Sta::telemetries, masses::Sta::rcond, &mut sample, 2000);
+}
+
+#[test]
+fn three_input_steps_match_the_interpreter_with_the_closed_form_inverse() {
+    // A 3x3 A = adj(D) / det D, whose inverse D the steps compute (`Decoupling::Inverse`):
+    // the runtime's 3x3 condition estimate from A^-1, and with the integrals the
+    // anti-windup through A^-1's columns.
+    let compiled = compiled("models/three_inputs.lie");
+    assert!(compiled.ir.controllers.iter().all(|c| c.inverse));
+    let p = three::Params::<f64>::default();
+    let mut rng = Rng(3);
+    let mut sample = || {
+        let x: [f64; 3] = std::array::from_fn(|_| rng.uniform(-2.0, 2.0));
+        let r: [f64; 6] = std::array::from_fn(|_| rng.uniform(-1.0, 1.0));
+        (x, r)
+    };
+    let clean =
+        compare(&compiled, "fl", three::Fl::new(p), three::Fl::telemetries, three::Fl::rcond, &mut sample, 2000);
+    assert!(clean > 1000, "{clean}");
+    compare(&compiled, "ifl", three::Ifl::new(p), three::Ifl::telemetries, three::Ifl::rcond, &mut sample, 2000);
+    // u = D (v - b): A u = v - b, checked with A's own values.
+    let mut c = three::Fl::new(p);
+    let x = [0.3, -0.2, 0.5];
+    let r = [0.1, 0.2, -0.2, 0.1, 0.05, 0.3];
+    let u = c.step(&x, &r, 1e-3);
+    let lie = three::lie(&p, &x);
+    for i in 0..3 {
+        let v = r[2 * i + 1] - f64::from(i as u8 + 1) * (lie.lf[2 * i] - r[2 * i]);
+        let achieved = lie.lf[2 * i + 1] + (0..3).map(|j| lie.decoupling[i][j] * u[j]).sum::<f64>();
+        assert!((achieved - v).abs() < 1e-12, "y{}' = {achieved}, v = {v}", i + 1);
+    }
 }
 
 #[test]
