@@ -28,7 +28,8 @@ pub fn rest_state(compiled: &Compiled, outputs: &[f64]) -> Option<Vec<f64>> {
     if !analysis.full_state_linearizable || outputs.len() != analysis.relative_degree.len() {
         return None;
     }
-    let mut symbols = model.default_symbol_values();
+    let defaults = model.default_symbol_values();
+    let mut symbols = defaults.clone();
     // The rows of the Lie program's outputs that are equations: L_f^k h_i, k < r_i.
     let mut rows = Vec::new();
     let mut offset = 0;
@@ -46,7 +47,7 @@ pub fn rest_state(compiled: &Compiled, outputs: &[f64]) -> Option<Vec<f64>> {
     // From the operating point with each output that is a state at its value; then, if
     // that does not converge (the maglev's current starts at 0, where the magnet's force
     // has no slope), from every state moved by a tenth of its interval (or by 0.1).
-    let mut start = model.operating_state(&model.default_symbol_values());
+    let mut start = model.operating_state(&defaults);
     for (o, &target) in model.outputs.iter().zip(outputs) {
         if let Some(i) = model.states.iter().position(|s| model.exprs.node(o.expr) == &Node::Sym(s.symbol)) {
             start[i] = target;

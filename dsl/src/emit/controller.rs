@@ -333,16 +333,18 @@ fn finish_mimo(c: &ControllerIr, o: &[TokenStream], m: usize) -> (TokenStream, T
     }
 }
 
-fn what_it_computes(finish: &Finish, mimo: bool, inverse: bool) -> &'static str {
+/// What a step's program computes, for its comment; with `inverse`, the decoupling block
+/// is A(x)^-1.
+fn what_it_computes(finish: &Finish, mimo: bool, inverse: bool) -> String {
+    let what = what_a_program_computes(finish, mimo);
     if inverse {
-        return match finish {
-            Finish::Fl { integral: None } => "v_i - L_f^(r_i) h_i and the inverse decoupling matrix A(x)^-1",
-            Finish::Fl { .. } => "v_i - L_f^(r_i) h_i, the inverse decoupling matrix A(x)^-1 and e_0 of each output",
-            _ => {
-                "the sliding variables, the equivalent controls, the inverse decoupling matrix A(x)^-1 and e_0 of each output"
-            }
-        };
+        what.replace("the decoupling matrix A(x)", "the inverse decoupling matrix A(x)^-1")
+    } else {
+        what.into()
     }
+}
+
+fn what_a_program_computes(finish: &Finish, mimo: bool) -> &'static str {
     match (finish, mimo) {
         (Finish::Fl { integral: None }, false) => "v - L_f^r h and L_g L_f^(r-1) h",
         (Finish::Fl { .. }, false) => "v - L_f^r h, L_g L_f^(r-1) h and e_0",

@@ -57,39 +57,17 @@ pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId]) -> (Prog
                 None => expr[t as usize],
             },
         };
+        // The operands' values in order, a before b, as the match arms took them.
+        let v: Vec<ExprId> = op.operands().into_iter().map(|o| value(o, &mut ex)).collect();
         let e = match *op {
-            Op::Add(a, b) => {
-                let (a, b) = (value(a, &mut ex), value(b, &mut ex));
-                ex.add2(a, b)
-            }
-            Op::Sub(a, b) => {
-                let (a, b) = (value(a, &mut ex), value(b, &mut ex));
-                ex.sub(a, b)
-            }
-            Op::Mul(a, b) => {
-                let (a, b) = (value(a, &mut ex), value(b, &mut ex));
-                ex.mul2(a, b)
-            }
-            Op::Div(a, b) => {
-                let (a, b) = (value(a, &mut ex), value(b, &mut ex));
-                ex.div(a, b)
-            }
-            Op::Neg(a) => {
-                let a = value(a, &mut ex);
-                ex.neg(a)
-            }
-            Op::Sqrt(a) => {
-                let a = value(a, &mut ex);
-                ex.sqrt(a)
-            }
-            Op::Powf(a, b) => {
-                let (a, b) = (value(a, &mut ex), value(b, &mut ex));
-                ex.pow(a, b)
-            }
-            Op::Call(f, a) => {
-                let a = value(a, &mut ex);
-                ex.call(f, a)
-            }
+            Op::Add(..) => ex.add2(v[0], v[1]),
+            Op::Sub(..) => ex.sub(v[0], v[1]),
+            Op::Mul(..) => ex.mul2(v[0], v[1]),
+            Op::Div(..) => ex.div(v[0], v[1]),
+            Op::Neg(_) => ex.neg(v[0]),
+            Op::Sqrt(_) => ex.sqrt(v[0]),
+            Op::Powf(..) => ex.pow(v[0], v[1]),
+            Op::Call(f, _) => ex.call(f, v[0]),
         };
         expr.push(e);
         // A value read twice is an atom, and so is an output.
