@@ -151,6 +151,13 @@ fn two_masses_generated_steps_match_the_interpreter() {
     compare(&compiled, "sta", masses::Sta::new(p), masses::Sta::telemetries, masses::Sta::rcond, &mut sample, 2000);
 }
 
+/// A state in [-2, 2]^N and a reference in [-1, 1]^R, for the models of `tests/models`.
+fn uniform_sample<const N: usize, const R: usize>(rng: &mut Rng) -> ([f64; N], [f64; R]) {
+    let x = std::array::from_fn(|_| rng.uniform(-2.0, 2.0));
+    let r = std::array::from_fn(|_| rng.uniform(-1.0, 1.0));
+    (x, r)
+}
+
 #[test]
 fn three_input_steps_match_the_interpreter_with_the_closed_form_inverse() {
     // A 3x3 A = adj(D) / det D, whose inverse D the steps compute (`Decoupling::Inverse`):
@@ -160,11 +167,7 @@ fn three_input_steps_match_the_interpreter_with_the_closed_form_inverse() {
     assert!(compiled.ir.controllers.iter().all(|c| c.inverse));
     let p = three::Params::<f64>::default();
     let mut rng = Rng(3);
-    let mut sample = || {
-        let x: [f64; 3] = std::array::from_fn(|_| rng.uniform(-2.0, 2.0));
-        let r: [f64; 6] = std::array::from_fn(|_| rng.uniform(-1.0, 1.0));
-        (x, r)
-    };
+    let mut sample = || uniform_sample(&mut rng);
     let clean =
         compare(&compiled, "fl", three::Fl::new(p), three::Fl::telemetries, three::Fl::rcond, &mut sample, 2000);
     assert!(clean > 1000, "{clean}");
@@ -188,11 +191,7 @@ fn four_channel_steps_match_the_interpreter_through_the_lu() {
     let compiled = compiled("models/four_channels.lie");
     let p = four::Params::<f64>::default();
     let mut rng = Rng(4);
-    let mut sample = || {
-        let x: [f64; 4] = std::array::from_fn(|_| rng.uniform(-2.0, 2.0));
-        let r: [f64; 8] = std::array::from_fn(|_| rng.uniform(-1.0, 1.0));
-        (x, r)
-    };
+    let mut sample = || uniform_sample(&mut rng);
     let clean = compare(&compiled, "fl", four::Fl::new(p), four::Fl::telemetries, four::Fl::rcond, &mut sample, 2000);
     assert!(clean > 1000, "{clean}");
     compare(&compiled, "sta", four::Sta::new(p), four::Sta::telemetries, four::Sta::rcond, &mut sample, 2000);
