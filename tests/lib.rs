@@ -5,6 +5,8 @@
 //! inputs whose 3x3 decoupling matrix the steps invert in closed form, and four channels
 //! with a 4x4 one.
 
+pub mod chain;
+
 liectl_runtime::model!("../examples/flexible_joint.lie");
 liectl_runtime::model!("../examples/flexible_joint_pendulum.lie");
 liectl_runtime::model!("../examples/two_link_flexible_arm.lie");

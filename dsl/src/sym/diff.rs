@@ -1,7 +1,8 @@
 //! Symbolic differentiation: partial derivatives, memoized per (expression, symbol), and
 //! derivatives along a vector field taken forward, memoized per (expression, field). Both
 //! apply the same rules ([`Exprs::chain_rule`]) through the canonical constructors, so
-//! like terms cancel as they appear.
+//! like terms cancel as they appear, and both visit the graph children first, without
+//! recursion: each node's derivative is one node, built from its children's.
 
 use super::expr::{ExprId, Exprs, Func, Node, SymbolId};
 use super::number::Number;
@@ -9,20 +10,7 @@ use super::number::Number;
 impl Exprs {
     /// `d e / d x`.
     pub fn diff(&mut self, e: ExprId, x: SymbolId) -> ExprId {
-        if !self.depends_on(e, x) {
-            return self.zero();
-        }
-        if let Some(&d) = self.diff_memo.get(&(e, x)) {
-            return d;
-        }
-        let d = self.chain_rule(
-            e,
-            &|ex, s| if s == x { ex.one() } else { ex.zero() },
-            &|ex, t| ex.depends_on(t, x),
-            &mut |ex, t| ex.diff(t, x),
-        );
-        self.diff_memo.insert((e, x), d);
-        d
+        self.forward(e, &[(x, None)], Memo::Partial(x))
     }
 
     /// The derivative of `e` along the vector field `field` (`(x, v)`: the field's entry
@@ -35,48 +23,66 @@ impl Exprs {
         let field: Vec<(SymbolId, ExprId)> = field.iter().copied().filter(|&(_, v)| !self.is_zero(v)).collect();
         let next = self.fields.len() as u32;
         let key = *self.fields.entry(field.clone()).or_insert(next);
-        self.directional_memoized(e, &field, key)
+        let entries: Vec<(SymbolId, Option<ExprId>)> = field.iter().map(|&(x, v)| (x, Some(v))).collect();
+        self.forward(e, &entries, Memo::Field(key))
     }
 
-    fn directional_memoized(&mut self, e: ExprId, field: &[(SymbolId, ExprId)], key: u32) -> ExprId {
-        if !field.iter().any(|&(x, _)| self.depends_on(e, x)) {
+    /// The derivative of `e` where each symbol `x` of `seeds` has derivative `v` (`None`
+    /// for 1), every other symbol 0: the nodes that depend on a seed, children first.
+    fn forward(&mut self, e: ExprId, seeds: &[(SymbolId, Option<ExprId>)], memo: Memo) -> ExprId {
+        let symbols: Vec<SymbolId> = seeds.iter().map(|&(x, _)| x).collect();
+        if !self.depends_on_any(e, &symbols) {
             return self.zero();
         }
-        if let Some(&d) = self.directional_memo.get(&(e, key)) {
+        if let Some(d) = self.memoized(memo, e) {
             return d;
         }
-        let d = self.chain_rule(
-            e,
-            &|ex, s| field.iter().find(|&&(x, _)| x == s).map(|&(_, v)| v).unwrap_or_else(|| ex.zero()),
-            &|ex, t| field.iter().any(|&(x, _)| ex.depends_on(t, x)),
-            &mut |ex, t| ex.directional_memoized(t, field, key),
-        );
-        self.directional_memo.insert((e, key), d);
-        d
+        let zero = self.zero();
+        let one = self.one();
+        let order =
+            self.postorder(&[e], |id| self.depends_on_any(id, &symbols) && self.memoized(memo, id).is_none());
+        for id in order {
+            if !self.depends_on_any(id, &symbols) || self.memoized(memo, id).is_some() {
+                continue;
+            }
+            let mut inner = Vec::new();
+            self.node(id).for_each_child(|c| {
+                inner.push(if self.depends_on_any(c, &symbols) { self.memoized(memo, c).unwrap_or(zero) } else { zero })
+            });
+            let d = match *self.node(id) {
+                Node::Sym(s) => seeds.iter().find(|&&(x, _)| x == s).map_or(zero, |&(_, v)| v.unwrap_or(one)),
+                Node::Pow(_, exponent) => {
+                    let varies = self.depends_on_any(exponent, &symbols);
+                    self.chain_rule(id, &inner, varies)
+                }
+                _ => self.chain_rule(id, &inner, false),
+            };
+            match memo {
+                Memo::Partial(x) => self.diff_memo.insert((id, x), d),
+                Memo::Field(key) => self.directional_memo.insert((id, key), d),
+            };
+        }
+        self.memoized(memo, e).unwrap_or(zero)
     }
 
-    /// One step of differentiation at the node `e`, whatever is differentiated: `leaf` is
-    /// a symbol's derivative, `depends` whether an expression can have a nonzero one, and
-    /// `inner` the derivative of a child (recursing, memoized by the caller).
-    fn chain_rule(
-        &mut self,
-        e: ExprId,
-        leaf: &dyn Fn(&mut Exprs, SymbolId) -> ExprId,
-        depends: &dyn Fn(&Exprs, ExprId) -> bool,
-        inner: &mut dyn FnMut(&mut Exprs, ExprId) -> ExprId,
-    ) -> ExprId {
+    fn memoized(&self, memo: Memo, e: ExprId) -> Option<ExprId> {
+        match memo {
+            Memo::Partial(x) => self.diff_memo.get(&(e, x)).copied(),
+            Memo::Field(key) => self.directional_memo.get(&(e, key)).copied(),
+        }
+    }
+
+    /// One step of differentiation at the compound node `e`, whatever is differentiated:
+    /// `inner` holds the derivatives of its children (in [`Node::for_each_child`] order),
+    /// `exponent_varies` whether a power's exponent can have a nonzero one.
+    fn chain_rule(&mut self, e: ExprId, inner: &[ExprId], exponent_varies: bool) -> ExprId {
         match self.node(e).clone() {
-            Node::Num(_) | Node::Pi => self.zero(),
-            Node::Sym(s) => leaf(self, s),
-            Node::Add(terms) => {
-                let parts: Vec<ExprId> = terms.iter().map(|&t| inner(self, t)).collect();
-                self.add(&parts)
-            }
+            Node::Num(_) | Node::Pi | Node::Sym(_) => self.zero(),
+            Node::Add(_) => self.add(inner),
             Node::Mul(factors) => {
                 // Product rule: sum over i of f_i' * (product of the others).
                 let mut parts = Vec::new();
-                for i in 0..factors.len() {
-                    let di = inner(self, factors[i]);
+                for (i, &di) in inner.iter().enumerate() {
                     if self.is_zero(di) {
                         continue;
                     }
@@ -88,18 +94,16 @@ impl Exprs {
                 self.add(&parts)
             }
             Node::Pow(base, exponent) => {
-                if !depends(self, exponent) {
+                let (db, de) = (inner[0], inner[1]);
+                if !exponent_varies {
                     // (b^n)' = n * b^(n-1) * b'
                     let one = self.one();
                     let reduced = self.sub(exponent, one);
                     let p = self.pow(base, reduced);
-                    let db = inner(self, base);
                     self.mul(&[exponent, p, db])
                 } else {
                     // (b^e)' = b^e * (e' * ln(b) + e * b' / b)
-                    let de = inner(self, exponent);
                     let ln = self.call(Func::Ln, base);
-                    let db = inner(self, base);
                     let t1 = self.mul2(de, ln);
                     let inv = self.div(db, base);
                     let t2 = self.mul2(exponent, inv);
@@ -108,9 +112,8 @@ impl Exprs {
                 }
             }
             Node::Call(func, arg) => {
-                let da = inner(self, arg);
                 let outer = self.derivative_of(func, arg);
-                self.mul2(outer, da)
+                self.mul2(outer, inner[0])
             }
         }
     }
@@ -156,4 +159,11 @@ impl Exprs {
     pub fn gradient(&mut self, e: ExprId, vars: &[SymbolId]) -> Vec<ExprId> {
         vars.iter().map(|&v| self.diff(e, v)).collect()
     }
+}
+
+/// Which memo table a derivative goes to: d/dx's, or one vector field's.
+#[derive(Clone, Copy)]
+enum Memo {
+    Partial(SymbolId),
+    Field(u32),
 }

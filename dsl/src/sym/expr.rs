@@ -12,7 +12,7 @@
 //! - `Pow` never has exponent 0 or 1; `sqrt(x)` is `x^(1/2)`, `a/b` is `a*b^-1`.
 
 use super::number::Number;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct ExprId(pub u32);
@@ -104,6 +104,18 @@ impl Node {
                 f(*e);
             }
             other => other.children().iter().copied().for_each(f),
+        }
+    }
+
+    /// The same node with every child (a power's exponent too) replaced by `f(child)`.
+    /// The result need not be canonical: [`Exprs::make`] builds it.
+    pub fn map_children(&self, mut f: impl FnMut(ExprId) -> ExprId) -> Node {
+        match self {
+            Node::Num(_) | Node::Pi | Node::Sym(_) => self.clone(),
+            Node::Add(terms) => Node::Add(terms.iter().map(|&t| f(t)).collect()),
+            Node::Mul(factors) => Node::Mul(factors.iter().map(|&t| f(t)).collect()),
+            Node::Pow(b, e) => Node::Pow(f(*b), f(*e)),
+            Node::Call(func, a) => Node::Call(*func, f(*a)),
         }
     }
 }
@@ -226,18 +238,14 @@ impl Exprs {
 
     /// The symbols `e` mentions, in id order.
     pub fn free_symbols(&self, e: ExprId) -> Vec<SymbolId> {
-        let mut seen = vec![false; self.len()];
-        let mut out = Vec::new();
-        let mut stack = vec![e];
-        while let Some(id) = stack.pop() {
-            if std::mem::replace(&mut seen[id.0 as usize], true) {
-                continue;
-            }
-            match self.node(id) {
-                Node::Sym(s) => out.push(*s),
-                node => node.for_each_child(|c| stack.push(c)),
-            }
-        }
+        let mut out: Vec<SymbolId> = self
+            .postorder(&[e], |_| true)
+            .into_iter()
+            .filter_map(|id| match self.node(id) {
+                Node::Sym(s) => Some(*s),
+                _ => None,
+            })
+            .collect();
         out.sort();
         out
     }
@@ -253,34 +261,58 @@ impl Exprs {
         self.as_number(e).is_some_and(Number::is_zero)
     }
 
-    /// The size of `e` as a tree: every use of a shared node counted again.
+    /// The size of `e` as a tree: every use of a shared node counted again (saturating
+    /// at `u64::MAX`). Computed over the DAG, so it costs the DAG's size however large
+    /// the tree.
     pub fn tree_size(&self, e: ExprId) -> u64 {
-        let mut memo: HashMap<ExprId, u64> = HashMap::new();
-        self.tree_size_memo(e, &mut memo)
-    }
-
-    fn tree_size_memo(&self, e: ExprId, memo: &mut HashMap<ExprId, u64>) -> u64 {
-        if let Some(&n) = memo.get(&e) {
-            return n;
-        }
-        let mut size = 1u64;
-        self.node(e).clone().for_each_child(|c| size = size.saturating_add(self.tree_size_memo(c, memo)));
-        memo.insert(e, size);
-        size
+        self.fold(&[e], |_, _, sizes: &[u64]| sizes.iter().fold(1u64, |a, &b| a.saturating_add(b)))[0]
     }
 
     /// The number of distinct nodes reachable from `roots` (the size as a DAG).
     pub fn dag_size(&self, roots: &[ExprId]) -> usize {
-        let mut seen = vec![false; self.len()];
-        let mut stack = roots.to_vec();
-        let mut count = 0;
+        self.postorder(roots, |_| true).len()
+    }
+
+    /// The nodes reachable from `roots` through nodes `descend` accepts (a rejected node
+    /// is listed, its children are not reached through it), in increasing id order. A
+    /// node's children are made before it, so this lists every node after its children:
+    /// the order in which every pass visits the graph, without recursion.
+    pub fn postorder(&self, roots: &[ExprId], descend: impl Fn(ExprId) -> bool) -> Vec<ExprId> {
+        let mut seen: rustc_hash::FxHashSet<ExprId> = Default::default();
+        let mut stack: Vec<ExprId> = roots.to_vec();
+        let mut out = Vec::new();
         while let Some(id) = stack.pop() {
-            if std::mem::replace(&mut seen[id.0 as usize], true) {
+            if !seen.insert(id) {
                 continue;
             }
-            count += 1;
-            self.node(id).for_each_child(|c| stack.push(c));
+            out.push(id);
+            if descend(id) {
+                self.node(id).for_each_child(|c| {
+                    if !seen.contains(&c) {
+                        stack.push(c)
+                    }
+                });
+            }
         }
-        count
+        out.sort_unstable();
+        out
+    }
+
+    /// A value per node, children first: `rule(id, node, values of its children in
+    /// [`Node::for_each_child`] order)`; returns the roots' values. Iterative over
+    /// [`postorder`](Self::postorder), so it costs the DAG, whatever the depth.
+    pub fn fold<T: Clone>(&self, roots: &[ExprId], mut rule: impl FnMut(ExprId, &Node, &[T]) -> T) -> Vec<T> {
+        let order = self.postorder(roots, |_| true);
+        let mut values: HashMap<ExprId, T> = HashMap::default();
+        values.reserve(order.len());
+        let mut children: Vec<T> = Vec::new();
+        for id in order {
+            let node = self.node(id);
+            children.clear();
+            node.for_each_child(|c| children.push(values[&c].clone()));
+            let v = rule(id, node, &children);
+            values.insert(id, v);
+        }
+        roots.iter().map(|r| values[r].clone()).collect()
     }
 }

@@ -12,7 +12,7 @@
 
 use super::expr::{ExprId, Exprs, Node};
 use super::number::Number;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 /// Sums of at most this many terms try every factor tied for the most terms, and keep the
 /// cheapest result; larger ones take the first (the search is exponential in the depth).
@@ -25,7 +25,7 @@ const SEARCH_WIDTH: usize = 4;
 impl Exprs {
     /// `e` with common factors pulled out of every sum in it.
     pub fn factor(&mut self, e: ExprId) -> ExprId {
-        let mut memo = HashMap::new();
+        let mut memo = HashMap::default();
         self.factor_memo(e, &mut memo, false)
     }
 
@@ -35,7 +35,7 @@ impl Exprs {
     /// group). Slower; meant for the few sums of a control law, not for every
     /// derivative.
     pub fn factor_searching(&mut self, e: ExprId) -> ExprId {
-        let mut memo = HashMap::new();
+        let mut memo = HashMap::default();
         self.factor_memo(e, &mut memo, true)
     }
 
@@ -45,32 +45,22 @@ impl Exprs {
         self.factor_memo(e, memo, false)
     }
 
+    /// Every node of `e` not in `memo`, children first: its sums factored.
     fn factor_memo(&mut self, e: ExprId, memo: &mut HashMap<ExprId, ExprId>, search: bool) -> ExprId {
-        if let Some(&done) = memo.get(&e) {
-            return done;
+        let order = self.postorder(&[e], |id| !memo.contains_key(&id));
+        for id in order {
+            if memo.contains_key(&id) {
+                continue;
+            }
+            let node = self.node(id).map_children(|c| memo[&c]);
+            let result = match node {
+                Node::Num(_) | Node::Pi | Node::Sym(_) => id,
+                Node::Add(terms) => self.factor_sum(terms.to_vec(), 0, search),
+                other => self.make(other),
+            };
+            memo.insert(id, result);
         }
-        let result = match self.node(e).clone() {
-            Node::Num(_) | Node::Pi | Node::Sym(_) => e,
-            Node::Add(terms) => {
-                let terms: Vec<ExprId> = terms.iter().map(|&t| self.factor_memo(t, memo, search)).collect();
-                self.factor_sum(terms, 0, search)
-            }
-            Node::Mul(factors) => {
-                let factors: Vec<ExprId> = factors.iter().map(|&f| self.factor_memo(f, memo, search)).collect();
-                self.mul(&factors)
-            }
-            Node::Pow(b, x) => {
-                let b = self.factor_memo(b, memo, search);
-                let x = self.factor_memo(x, memo, search);
-                self.pow(b, x)
-            }
-            Node::Call(f, a) => {
-                let a = self.factor_memo(a, memo, search);
-                self.call(f, a)
-            }
-        };
-        memo.insert(e, result);
-        result
+        memo[&e]
     }
 
     /// The factors of a term as (base, exponent), numbers left out.
@@ -114,7 +104,7 @@ impl Exprs {
     /// (and the cross terms with the atoms already taken) joins `c (x + v y + ...)^2`.
     fn complete_squares(&mut self, mut terms: Vec<ExprId>) -> Vec<ExprId> {
         'again: loop {
-            let mut quadratic: HashMap<(ExprId, ExprId), (usize, Number)> = HashMap::new();
+            let mut quadratic: HashMap<(ExprId, ExprId), (usize, Number)> = HashMap::default();
             let mut atoms: Vec<ExprId> = Vec::new();
             for (i, &t) in terms.iter().enumerate() {
                 if let Some((c, x, y)) = self.quadratic_term(t) {
@@ -187,7 +177,7 @@ impl Exprs {
         }
         // For each base and sign of exponent: in how many terms, and the smallest power.
         let mut seen: Vec<(ExprId, bool)> = Vec::new();
-        let mut count: HashMap<(ExprId, bool), (usize, Number)> = HashMap::new();
+        let mut count: HashMap<(ExprId, bool), (usize, Number)> = HashMap::default();
         for &t in &terms {
             for (base, exponent) in self.term_factors(t) {
                 let key = (base, exponent.is_negative());

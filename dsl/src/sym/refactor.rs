@@ -12,7 +12,6 @@
 
 use super::cse::{Builder, Op, Operand, Program};
 use super::expr::{ExprId, Exprs, SymbolId};
-use std::collections::HashMap;
 
 /// `program` refactored (see the module doc), and where each of its values is in the
 /// result: `map[i]` for instruction `i` if it is still a value there (one read twice, or
@@ -82,7 +81,7 @@ pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId]) -> (Prog
         }
     }
     // Each atom's region, factored, and lowered with the atoms before it bound to theirs.
-    let mut memo = HashMap::new();
+    let mut memo = rustc_hash::FxHashMap::default();
     let defs: Vec<ExprId> = atoms.iter().map(|&(i, _)| ex.factor_shared(expr[i], &mut memo)).collect();
     let stand_ins: Vec<ExprId> = atoms.iter().map(|&(_, s)| ex.sym(s)).collect();
     let mut all_varying = varying.to_vec();

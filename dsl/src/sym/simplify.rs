@@ -11,8 +11,8 @@
 
 use super::expr::{ExprId, Exprs, Func, Node};
 use super::number::Number;
+use rustc_hash::FxHashMap as HashMap;
 use std::cmp::Ordering;
-use std::collections::HashMap;
 
 /// Integer powers of a sum up to this exponent are multiplied out by `expand`.
 const MAX_EXPANDED_POWER: i128 = 6;
@@ -178,7 +178,7 @@ impl Exprs {
         }
         let mut constant = Number::ZERO;
         let mut order: Vec<ExprId> = Vec::new();
-        let mut coefficients: HashMap<ExprId, Number> = HashMap::new();
+        let mut coefficients: HashMap<ExprId, Number> = HashMap::default();
         for t in flat {
             if let Node::Num(n) = self.node(t) {
                 constant = constant.add(*n);
@@ -214,7 +214,7 @@ impl Exprs {
     pub fn mul(&mut self, factors: &[ExprId]) -> ExprId {
         let mut coefficient = Number::ONE;
         let mut order: Vec<ExprId> = Vec::new();
-        let mut exponents: HashMap<ExprId, Vec<ExprId>> = HashMap::new();
+        let mut exponents: HashMap<ExprId, Vec<ExprId>> = HashMap::default();
         let mut stack: Vec<ExprId> = factors.iter().rev().copied().collect();
         while let Some(f) = stack.pop() {
             match self.node(f) {
@@ -392,10 +392,14 @@ impl Exprs {
 
     /// The canonical order of terms in a sum and of expressions in general: numbers, `pi`,
     /// symbols (in creation order), calls, powers, products, sums; within a kind, by
-    /// children. Structural, so it does not depend on the order nodes were created in.
+    /// children, lexicographically. Structural, so it does not depend on the order nodes
+    /// were created in. Iterative: the pairs still to compare wait on a stack, so the
+    /// depth of the expressions does not matter, and shared children (equal ids) end a
+    /// branch at once.
     pub fn order(&self, a: ExprId, b: ExprId) -> Ordering {
-        if a == b {
-            return Ordering::Equal;
+        enum Pending<'n> {
+            Pair(ExprId, ExprId),
+            Lists(&'n [ExprId], &'n [ExprId]),
         }
         let rank = |n: &Node| match n {
             Node::Num(_) => 0,
@@ -406,25 +410,55 @@ impl Exprs {
             Node::Mul(_) => 5,
             Node::Add(_) => 6,
         };
-        let (na, nb) = (self.node(a), self.node(b));
-        rank(na).cmp(&rank(nb)).then_with(|| match (na, nb) {
-            (Node::Num(x), Node::Num(y)) => x.cmp_value(*y),
-            (Node::Sym(x), Node::Sym(y)) => x.cmp(y),
-            (Node::Call(f, x), Node::Call(g, y)) => f.cmp(g).then_with(|| self.order(*x, *y)),
-            (Node::Pow(b1, e1), Node::Pow(b2, e2)) => self.order(*b1, *b2).then_with(|| self.order(*e1, *e2)),
-            (Node::Mul(x), Node::Mul(y)) | (Node::Add(x), Node::Add(y)) => self.order_lists(x, y),
-            _ => Ordering::Equal,
-        })
-    }
-
-    fn order_lists(&self, x: &[ExprId], y: &[ExprId]) -> Ordering {
-        for (&p, &q) in x.iter().zip(y) {
-            match self.order(p, q) {
-                Ordering::Equal => continue,
-                other => return other,
+        let mut stack = vec![Pending::Pair(a, b)];
+        while let Some(next) = stack.pop() {
+            let (a, b) = match next {
+                Pending::Pair(a, b) => (a, b),
+                Pending::Lists(x, y) => {
+                    // The first unequal pair decides, then the length.
+                    match x.iter().zip(y).position(|(p, q)| p != q) {
+                        Some(i) => {
+                            stack.push(Pending::Lists(&x[i + 1..], &y[i + 1..]));
+                            (x[i], y[i])
+                        }
+                        None => match x.len().cmp(&y.len()) {
+                            Ordering::Equal => continue,
+                            other => return other,
+                        },
+                    }
+                }
+            };
+            if a == b {
+                continue;
+            }
+            let (na, nb) = (self.node(a), self.node(b));
+            let by_rank = rank(na).cmp(&rank(nb));
+            if by_rank != Ordering::Equal {
+                return by_rank;
+            }
+            let here = match (na, nb) {
+                (Node::Num(x), Node::Num(y)) => x.cmp_value(*y),
+                (Node::Sym(x), Node::Sym(y)) => x.cmp(y),
+                (Node::Call(f, x), Node::Call(g, y)) => {
+                    stack.push(Pending::Pair(*x, *y));
+                    f.cmp(g)
+                }
+                (Node::Pow(b1, e1), Node::Pow(b2, e2)) => {
+                    stack.push(Pending::Pair(*e1, *e2));
+                    stack.push(Pending::Pair(*b1, *b2));
+                    Ordering::Equal
+                }
+                (Node::Mul(x), Node::Mul(y)) | (Node::Add(x), Node::Add(y)) => {
+                    stack.push(Pending::Lists(x, y));
+                    Ordering::Equal
+                }
+                _ => Ordering::Equal,
+            };
+            if here != Ordering::Equal {
+                return here;
             }
         }
-        x.len().cmp(&y.len())
+        Ordering::Equal
     }
 
     /// The order of factors in a product: by base, then by exponent, so that `x` and `x^2`
@@ -445,48 +479,63 @@ impl Exprs {
 
     /// Distributes products over sums and multiplies out small integer powers of sums,
     /// everywhere in `e` (inside function arguments too), so that like terms meet.
+    /// Unbounded: for what the user wrote (outputs, polynomials) or a graph known to be
+    /// small; derived expressions go through [`expand_within`](Self::expand_within).
     pub fn expand(&mut self, e: ExprId) -> ExprId {
-        if let Some(&done) = self.expand_memo.get(&e) {
-            return done;
-        }
-        let result = match self.node(e).clone() {
-            Node::Num(_) | Node::Pi | Node::Sym(_) => e,
-            Node::Add(terms) => {
-                let terms: Vec<ExprId> = terms.iter().map(|&t| self.expand(t)).collect();
-                self.add(&terms)
-            }
-            Node::Mul(factors) => {
-                let factors: Vec<ExprId> = factors.iter().map(|&f| self.expand(f)).collect();
-                self.distribute(&factors)
-            }
-            Node::Pow(base, exponent) => {
-                let base = self.expand(base);
-                let exponent = self.expand(exponent);
-                match (self.node(base), self.as_number(exponent).and_then(Number::as_integer)) {
-                    (Node::Add(_), Some(n)) if (2..=MAX_EXPANDED_POWER).contains(&n) => {
-                        let copies = vec![base; n as usize];
-                        self.distribute(&copies)
-                    }
-                    _ => self.pow(base, exponent),
-                }
-            }
-            Node::Call(func, arg) => {
-                let arg = self.expand(arg);
-                self.call(func, arg)
-            }
-        };
-        self.expand_memo.insert(e, result);
-        result
+        self.expand_within(e, usize::MAX).unwrap_or(e)
     }
 
-    /// The expanded product of already expanded factors.
-    fn distribute(&mut self, factors: &[ExprId]) -> ExprId {
+    /// [`expand`](Self::expand), or `None` as soon as it would make more than `budget`
+    /// new nodes (a product of sums multiplies their terms, so expanding can grow the
+    /// graph exponentially where the tree does). The nodes expanded before giving up
+    /// stay memoized. Iterative, children first.
+    pub fn expand_within(&mut self, e: ExprId, budget: usize) -> Option<ExprId> {
+        if let Some(&done) = self.expand_memo.get(&e) {
+            return Some(done);
+        }
+        let start = self.len();
+        let order = self.postorder(&[e], |id| !self.expand_memo.contains_key(&id));
+        for id in order {
+            if self.expand_memo.contains_key(&id) {
+                continue;
+            }
+            let room = budget.saturating_sub(self.len() - start);
+            let node = self.node(id).map_children(|c| self.expand_memo[&c]);
+            let result = match node {
+                Node::Num(_) | Node::Pi | Node::Sym(_) => id,
+                Node::Add(terms) => self.add(&terms),
+                Node::Mul(factors) => self.distribute(&factors, room)?,
+                Node::Pow(base, exponent) => {
+                    match (self.node(base), self.as_number(exponent).and_then(Number::as_integer)) {
+                        (Node::Add(_), Some(n)) if (2..=MAX_EXPANDED_POWER).contains(&n) => {
+                            let copies = vec![base; n as usize];
+                            self.distribute(&copies, room)?
+                        }
+                        _ => self.pow(base, exponent),
+                    }
+                }
+                Node::Call(func, arg) => self.call(func, arg),
+            };
+            self.expand_memo.insert(id, result);
+            if self.len() - start > budget {
+                return None;
+            }
+        }
+        Some(self.expand_memo[&e])
+    }
+
+    /// The expanded product of already expanded factors, or `None` if it has more than
+    /// `room` terms.
+    fn distribute(&mut self, factors: &[ExprId], room: usize) -> Option<ExprId> {
         let mut terms = vec![self.one()];
         for &f in factors {
             let parts: Vec<ExprId> = match self.node(f) {
                 Node::Add(ts) => ts.to_vec(),
                 _ => vec![f],
             };
+            if terms.len().saturating_mul(parts.len()) > room {
+                return None;
+            }
             let mut next = Vec::with_capacity(terms.len() * parts.len());
             for &t in &terms {
                 for &p in &parts {
@@ -495,6 +544,20 @@ impl Exprs {
             }
             terms = next;
         }
-        self.add(&terms)
+        Some(self.add(&terms))
+    }
+
+    /// The canonical node for `node`, whose children are canonical: what the constructor
+    /// of its kind makes of it.
+    pub fn make(&mut self, node: Node) -> ExprId {
+        match node {
+            Node::Num(n) => self.num(n),
+            Node::Pi => self.pi(),
+            Node::Sym(s) => self.sym(s),
+            Node::Add(terms) => self.add(&terms),
+            Node::Mul(factors) => self.mul(&factors),
+            Node::Pow(b, x) => self.pow(b, x),
+            Node::Call(f, a) => self.call(f, a),
+        }
     }
 }
