@@ -44,7 +44,7 @@ fn over(exprs: &mut Exprs, a: &[Vec<ExprId>], d: ExprId, fixed: &[SymbolId]) -> 
     let det = exprs.add(&terms);
     let power = exprs.int(m as i64 - 1);
     let d_power = exprs.pow(d, power);
-    if exprs.tree_size(det).max(exprs.tree_size(d_power)) > crate::lie::EXPAND_LIMIT {
+    if exprs.tree_size(det).max(exprs.tree_size(d_power)) > crate::sym::cost::EXPAND_LIMIT {
         return None;
     }
     let c = fixed_ratio(exprs, det, d_power, fixed)?;

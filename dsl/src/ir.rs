@@ -296,7 +296,7 @@ fn lower_controller(
             // The same law with the gains multiplied into the Lie derivatives, expanded
             // and factored: with numeric parameters the linear terms merge, which can
             // beat the structured form. The cheaper per step is kept. It is not tried
-            // when a sum is too large to expand ([`crate::lie::EXPAND_LIMIT`]; the two-link
+            // when a sum is too large to expand ([`crate::sym::cost::EXPAND_LIMIT`]; the two-link
             // arm's take most of `model!`'s time to expand and lose), or when the expanded
             // sums already have more terms than the structured program has operations:
             // factoring would have to win back more than it costs to try.
@@ -319,7 +319,7 @@ fn lower_controller(
                     terms.push(ex.neg(t));
                 }
                 let sum = ex.add(&terms);
-                if ex.tree_size(sum) > crate::lie::EXPAND_LIMIT {
+                if ex.tree_size(sum) > crate::sym::cost::EXPAND_LIMIT {
                     expanded.clear();
                     break;
                 }
@@ -355,7 +355,7 @@ fn lower_controller(
                     .map(|(&factored, &e)| {
                         let mut candidates = vec![factored];
                         candidates.extend(in_shared_sums(&mut model.exprs, e, factored));
-                        crate::lie::cheapest(&model.exprs, &candidates, &varying, &[])
+                        crate::sym::cost::cheapest(&model.exprs, &candidates, &varying, &[])
                     })
                     .collect();
                 let mut b = Builder::with_fixed(&model.exprs, varying);

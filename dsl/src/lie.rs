@@ -10,17 +10,13 @@
 
 use crate::diag::{Diagnostic, Diagnostics};
 use crate::model::Model;
+use crate::sym::cost::{Context, EXPAND_LIMIT};
 use crate::sym::{ExprId, Exprs, Node, Program, SymbolId};
 
 /// How many random states confirm an identically-zero decision.
 const ZERO_CHECK_POINTS: usize = 48;
 /// How many points the search for a vanishing decoupling term evaluates.
 const SEARCH_POINTS: usize = 4096;
-/// The largest expression (as a tree) whose expanded and factored forms are tried. Past
-/// this, expanding costs more than it can win back: no example's operation count changes
-/// with the limit anywhere from 300 to unlimited, while expanding the two-link arm's
-/// L_f^3 and L_f^4 (trees of thousands of nodes) was most of `model!`'s 0.78 s.
-pub const EXPAND_LIMIT: u64 = 1000;
 /// The half-width of the interval searched for a state with no declared or given range.
 pub const DEFAULT_HALF_WIDTH: f64 = 10.0;
 
@@ -98,7 +94,7 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
     let mut failed = false;
     // What the controllers' step computes: each output's derivatives, then its row of
     // the decoupling matrix; each form is chosen for what it shares with those before.
-    let mut context = Vec::new();
+    let mut context = Context::new(&model.state_symbols());
     for index in 0..model.outputs.len() {
         match analyze_output(model, &f, &g, index, &values, &search_box, &mut rng, &mut context, diags) {
             Some(o) => outputs.push(o),
@@ -193,7 +189,7 @@ pub fn lie_derivative(
     phi: ExprId,
     field: &[ExprId],
     states: &[SymbolId],
-    context: &[ExprId],
+    context: &mut Context,
 ) -> ExprId {
     let built = lie_derivative_as_built(exprs, phi, field, states);
     if exprs.tree_size(built) > EXPAND_LIMIT {
@@ -201,48 +197,7 @@ pub fn lie_derivative(
     }
     let expanded = exprs.expand(built);
     let factored = exprs.factor(expanded);
-    cheapest(exprs, &[built, expanded, factored], states, context)
-}
-
-/// Of two equal expressions, the one with fewer operations after CSE that depend on the
-/// `varying` symbols (what a step computes: parameter-only work is done once), then fewer
-/// operations in all, then the smaller tree, then the first.
-pub fn cheaper(exprs: &Exprs, a: ExprId, b: ExprId, varying: &[SymbolId]) -> ExprId {
-    cheapest(exprs, &[a, b], varying, &[])
-}
-
-/// Of equal expressions, the one that adds the fewest operations to a program already
-/// computing `context` (compared as in [`cheaper`]); the first on a tie.
-pub fn cheapest(exprs: &Exprs, candidates: &[ExprId], varying: &[SymbolId], context: &[ExprId]) -> ExprId {
-    let invariant = |s: SymbolId| !varying.contains(&s);
-    let mut base = crate::sym::Builder::with_fixed(exprs, varying.to_vec());
-    for &c in context {
-        base.lower(c);
-    }
-    let before = (base.program().varying_operation_count(invariant), base.program().operation_count());
-    let cost = |e: ExprId| {
-        let mut builder = base.clone();
-        builder.lower(e);
-        let program = builder.program();
-        (
-            program.varying_operation_count(invariant) - before.0,
-            program.operation_count() - before.1,
-            exprs.tree_size(e),
-        )
-    };
-    let mut best = candidates[0];
-    let mut best_cost = None;
-    for (i, &c) in candidates.iter().enumerate() {
-        if candidates[..i].contains(&c) {
-            continue;
-        }
-        let k = cost(c);
-        if best_cost.is_none_or(|b| k < b) {
-            best = c;
-            best_cost = Some(k);
-        }
-    }
-    best
+    context.cheapest(exprs, &[built, expanded, factored])
 }
 
 fn lie_derivative_as_built(exprs: &mut Exprs, phi: ExprId, field: &[ExprId], states: &[SymbolId]) -> ExprId {
@@ -269,18 +224,18 @@ fn analyze_output(
     values: &[f64],
     search_box: &[(f64, f64, BoxSource)],
     rng: &mut Rng,
-    context: &mut Vec<ExprId>,
+    context: &mut Context,
     diags: &mut Diagnostics,
 ) -> Option<OutputAnalysis> {
     let states = model.state_symbols();
     let n = states.len();
     let h = model.outputs[index].expr;
     let mut lf = vec![h];
-    context.push(h);
+    context.add(&model.exprs, h);
     for k in 1..=n {
         let phi = lf[k - 1];
         let next = lie_derivative(&mut model.exprs, phi, f, &states, context);
-        context.push(next);
+        context.add(&model.exprs, next);
         let mut lg = Vec::with_capacity(model.inputs.len());
         for gj in g {
             let e = lie_derivative(&mut model.exprs, phi, gj, &states, context);
@@ -288,8 +243,9 @@ fn analyze_output(
         }
         let mut reached = false;
         for (j, e) in lg.iter_mut().enumerate() {
-            // Zero is decided on the expanded form, where every cancellation shows.
-            let expanded = model.exprs.expand(*e);
+            // Zero is decided on the expanded form, where every cancellation shows (if it
+            // is small enough to expand), then numerically.
+            let expanded = model.exprs.expand_bounded(*e);
             if model.exprs.is_zero(expanded) {
                 *e = expanded;
                 continue;
@@ -314,7 +270,9 @@ fn analyze_output(
         }
         lf.push(next);
         if reached {
-            context.extend(&lg);
+            for &e in &lg {
+                context.add(&model.exprs, e);
+            }
             return Some(OutputAnalysis { name: model.outputs[index].name.clone(), relative_degree: k, lf, lg_lf: lg });
         }
     }
@@ -390,7 +348,7 @@ fn determinant(exprs: &mut Exprs, a: &[Vec<ExprId>]) -> ExprId {
         }
         _ => unreachable!("determinant is only formed up to 3x3"),
     };
-    exprs.expand(det)
+    exprs.expand_bounded(det)
 }
 
 fn find_singularity(

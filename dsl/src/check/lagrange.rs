@@ -193,7 +193,7 @@ impl Checker<'_> {
             match entry {
                 LagrangianEntry::Lagrangian { name, value } => {
                     let e = self.lower(value, ALL_VALUES, "", "");
-                    let e = self.model.exprs.expand(e);
+                    let e = self.model.exprs.expand_bounded(e);
                     // error: `L` is given twice
                     if let Some((_, _, first)) = lagrangian {
                         self.diags.push(
@@ -218,7 +218,7 @@ impl Checker<'_> {
                 }
                 LagrangianEntry::Force { coord, value } => {
                     let e = self.lower(value, ALL_VALUES, "", "");
-                    let e = self.model.exprs.expand(e);
+                    let e = self.model.exprs.expand_bounded(e);
                     let Some(i) = coordinates.iter().position(|c| c.name == coord.name) else {
                         self.report_force_target(coord, coordinates);
                         ok = false;
@@ -331,7 +331,7 @@ impl Checker<'_> {
             .iter()
             .map(|&r| {
                 let p = ex.diff(l, r);
-                ex.expand(p)
+                ex.expand_bounded(p)
             })
             .collect();
         let mass: Vec<Vec<ExprId>> = momenta
@@ -341,7 +341,7 @@ impl Checker<'_> {
                     .iter()
                     .map(|&r| {
                         let m = ex.diff(p, r);
-                        ex.expand(m)
+                        ex.expand_bounded(m)
                     })
                     .collect()
             })
@@ -375,7 +375,7 @@ impl Checker<'_> {
                     terms.push(ex.neg(term));
                 }
                 let b = ex.add(&terms);
-                ex.expand(b)
+                ex.expand_bounded(b)
             })
             .collect();
         let solution = match solve::solve(ex, &mass, &rhs) {
@@ -449,14 +449,14 @@ impl Checker<'_> {
         let at_zero: HashMap<SymbolId, ExprId> = inputs.iter().map(|&u| (u, zero)).collect();
         for (c, &a) in coordinates.iter().zip(&mechanics.accelerations) {
             self.model.f[c.position] = ex.sym(self.model.states[c.rate].symbol);
-            let expanded = ex.expand(a);
+            let expanded = ex.expand_bounded(a);
             for (j, &u) in inputs.iter().enumerate() {
                 self.model.g[j][c.position] = zero;
                 self.model.g[j][c.rate] = ex.diff(expanded, u);
             }
             let solved = ex.substitute(a, &at_zero);
-            let drift = ex.expand(solved);
-            self.model.f[c.rate] = crate::lie::cheaper(ex, drift, solved, &states);
+            let drift = ex.expand_bounded(solved);
+            self.model.f[c.rate] = crate::sym::cost::cheaper(ex, drift, solved, &states);
         }
     }
 }

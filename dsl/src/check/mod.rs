@@ -745,7 +745,9 @@ impl<'a> Checker<'a> {
         let states = self.model.state_symbols();
         let exprs = &mut self.model.exprs;
         let original = e;
-        let e = exprs.expand(e);
+        // g from the expanded equation where its expansion is small (every cancellation
+        // shows), else from the equation as written.
+        let e = exprs.expand_bounded(e);
         let inputs: Vec<SymbolId> = self.model.inputs.iter().map(|u| u.symbol).collect();
         for (j, &u) in inputs.iter().enumerate() {
             let gj = exprs.diff(e, u);
@@ -768,8 +770,8 @@ impl<'a> Checker<'a> {
         // f as written (the user's factoring, the `let`s' sharing) or expanded, whichever
         // a step computes with fewer operations.
         let written = exprs.substitute(original, &at_zero);
-        let expanded = exprs.expand(written);
-        self.model.f[index] = crate::lie::cheaper(exprs, expanded, written, &states);
+        let expanded = exprs.expand_bounded(written);
+        self.model.f[index] = crate::sym::cost::cheaper(exprs, expanded, written, &states);
     }
 
     // error: `f` has 3 entries, but the model has 4 states
@@ -834,7 +836,7 @@ impl<'a> Checker<'a> {
             let inputs: Vec<SymbolId> = self.model.inputs.iter().map(|u| u.symbol).collect();
             for (i, el) in elements.iter().enumerate() {
                 let e = self.lower(el, ALL_VALUES, "", "");
-                let e = self.model.exprs.expand(e);
+                let e = self.model.exprs.expand_bounded(e);
                 if let Some(&u) = inputs.iter().find(|&&u| self.model.exprs.depends_on(e, u)) {
                     let u = self.model.exprs.symbol_name(u).to_string();
                     self.diags.push(
@@ -881,7 +883,7 @@ impl<'a> Checker<'a> {
         for i in 0..self.output_defs.len() {
             let (name, value) = self.output_defs[i];
             let e = self.lower(value, ALL_VALUES, "", "");
-            let e = self.model.exprs.expand(e);
+            let e = self.model.exprs.expand_bounded(e);
             let exogenous: Vec<(SymbolId, &str)> = (self.model.inputs.iter().map(|u| (u.symbol, "input")))
                 .chain(self.model.disturbances.iter().map(|d| (d.symbol, "disturbance")))
                 .collect();

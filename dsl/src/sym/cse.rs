@@ -9,7 +9,7 @@
 
 use super::expr::{ExprId, Exprs, Func, Node, SymbolId};
 use super::number::Number;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 /// An operand: a constant, a symbol (state, input, parameter), or an earlier result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -163,7 +163,7 @@ impl Program {
         let fixed = self.invariant_instructions(&invariant);
         let is_fixed = |o: Operand| fixed_operand(o, &invariant, &fixed);
         // Varying divisions by each non-constant divisor.
-        let mut uses: HashMap<Operand, usize> = HashMap::new();
+        let mut uses: HashMap<Operand, usize> = HashMap::default();
         for (i, op) in self.instructions.iter().enumerate() {
             if let Op::Div(a, d) = *op {
                 if !fixed[i] && !matches!(d, Operand::Const(_)) && a != Operand::Const(Number::ONE) {
@@ -174,7 +174,7 @@ impl Program {
         let chosen = |d: &Operand| uses.get(d).is_some_and(|&n| if is_fixed(*d) { n >= 1 } else { n >= 2 });
         let mut out = Program::default();
         let mut map: Vec<u32> = Vec::with_capacity(self.instructions.len());
-        let mut reciprocal: HashMap<Operand, Operand> = HashMap::new();
+        let mut reciprocal: HashMap<Operand, Operand> = HashMap::default();
         let remap = |map: &[u32], o: Operand| match o {
             Operand::Temp(t) => Operand::Temp(map[t as usize]),
             o => o,
@@ -243,13 +243,32 @@ pub struct OperationCounts {
 #[derive(Clone, Debug)]
 pub struct Builder<'a> {
     exprs: &'a Exprs,
+    state: Lowered,
+}
+
+/// What a [`Builder`] has built, apart from the arena it reads: it can be put aside while
+/// the arena grows (nodes are never removed, so what it memoized stays valid) and taken
+/// up again with [`Builder::resume`].
+#[derive(Clone, Debug, Default)]
+pub struct Lowered {
     /// The symbols that change between evaluations (states, references); products and
     /// sums group what does not depend on them, so that part can be computed once.
     varying: Vec<SymbolId>,
     program: Program,
+    /// Per instruction: whether it depends on no varying symbol (computed as it is made).
+    fixed: Vec<bool>,
     ops: HashMap<Op, Operand>,
     /// (node, lowered with its sign dropped) -> operand.
     memo: HashMap<(ExprId, bool), Operand>,
+    /// While a [`Builder::trial`] runs: the keys it added, to take back.
+    undo: Option<(Vec<Op>, Vec<(ExprId, bool)>)>,
+}
+
+impl Lowered {
+    /// Sets the symbols that vary, before anything is built.
+    pub fn set_varying(&mut self, varying: Vec<SymbolId>) {
+        self.varying = varying;
+    }
 }
 
 impl<'a> Builder<'a> {
@@ -262,16 +281,47 @@ impl<'a> Builder<'a> {
     /// A builder that groups, in products and sums, the parts that depend on none of
     /// `varying` (see [`Program::invariant_instructions`]).
     pub fn with_fixed(exprs: &'a Exprs, varying: Vec<SymbolId>) -> Builder<'a> {
-        Builder { exprs, varying, program: Program::default(), ops: HashMap::new(), memo: HashMap::new() }
+        Builder { exprs, state: Lowered { varying, ..Lowered::default() } }
+    }
+
+    /// A builder that goes on from `state` (made by [`into_state`](Self::into_state)),
+    /// over the same arena, grown since or not.
+    pub fn resume(exprs: &'a Exprs, state: Lowered) -> Builder<'a> {
+        Builder { exprs, state }
+    }
+
+    /// What this builder has built, to resume later.
+    pub fn into_state(self) -> Lowered {
+        self.state
     }
 
     fn is_fixed(&self, e: ExprId) -> bool {
-        !self.exprs.depends_on_any(e, &self.varying)
+        !self.exprs.depends_on_any(e, &self.state.varying)
     }
 
     /// The operand computing `e`, sharing what is already built.
     pub fn lower(&mut self, e: ExprId) -> Operand {
         self.lower_signed(e, false)
+    }
+
+    /// What lowering `e` would add: (operations that depend on a varying symbol, all
+    /// operations). The builder is left as it was.
+    pub fn trial(&mut self, e: ExprId) -> (usize, usize) {
+        let start = self.state.program.instructions.len();
+        self.state.undo = Some((Vec::new(), Vec::new()));
+        self.lower(e);
+        let added = &self.state.fixed[start..];
+        let cost = (added.iter().filter(|fixed| !**fixed).count(), added.len());
+        let (ops, memo) = self.state.undo.take().unwrap_or_default();
+        for op in ops {
+            self.state.ops.remove(&op);
+        }
+        for key in memo {
+            self.state.memo.remove(&key);
+        }
+        self.state.program.instructions.truncate(start);
+        self.state.fixed.truncate(start);
+        cost
     }
 
     /// Appends `op` (or finds it already built).
@@ -281,18 +331,26 @@ impl<'a> Builder<'a> {
 
     /// Makes `e` lower to `o` from now on (a stand-in symbol for a value already built).
     pub fn bind(&mut self, e: ExprId, o: Operand) {
-        self.memo.insert((e, false), o);
-        self.memo.insert((e, true), o);
+        self.remember(e, false, o);
+        self.remember(e, true, o);
+    }
+
+    fn remember(&mut self, e: ExprId, abs: bool, o: Operand) {
+        if self.state.memo.insert((e, abs), o).is_none() {
+            if let Some((_, memo)) = &mut self.state.undo {
+                memo.push((e, abs));
+            }
+        }
     }
 
     /// The program so far.
     pub fn program(&self) -> &Program {
-        &self.program
+        &self.state.program
     }
 
     pub fn finish(mut self, outputs: Vec<Operand>) -> Program {
-        self.program.outputs = outputs;
-        self.program
+        self.state.program.outputs = outputs;
+        self.state.program
     }
 }
 
@@ -309,18 +367,28 @@ impl Lowering<'_> {
             Op::Mul(a, b) if key(b) < key(a) => Op::Mul(b, a),
             op => op,
         };
-        if let Some(&done) = self.ops.get(&op) {
+        if let Some(&done) = self.state.ops.get(&op) {
             return done;
         }
-        let result = Operand::Temp(self.program.instructions.len() as u32);
-        self.program.instructions.push(op);
-        self.ops.insert(op, result);
+        let state = &mut self.state;
+        let result = Operand::Temp(state.program.instructions.len() as u32);
+        let fixed = op.operands().into_iter().all(|o| match o {
+            Operand::Const(_) => true,
+            Operand::Symbol(s) => !state.varying.contains(&s),
+            Operand::Temp(t) => state.fixed[t as usize],
+        });
+        state.program.instructions.push(op);
+        state.fixed.push(fixed);
+        state.ops.insert(op, result);
+        if let Some((ops, _)) = &mut state.undo {
+            ops.push(op);
+        }
         result
     }
 
     /// Lowers `e`, or `|e|`'s form (`e` with its leading minus dropped) when `abs`.
     fn lower_signed(&mut self, e: ExprId, abs: bool) -> Operand {
-        if let Some(&done) = self.memo.get(&(e, abs)) {
+        if let Some(&done) = self.state.memo.get(&(e, abs)) {
             return done;
         }
         let result = match self.exprs.node(e) {
@@ -335,7 +403,7 @@ impl Lowering<'_> {
                 self.emit(Op::Call(*f, a))
             }
         };
-        self.memo.insert((e, abs), result);
+        self.remember(e, abs, result);
         result
     }
 
@@ -532,8 +600,8 @@ impl Lowering<'_> {
             if n.as_integer().is_some() {
                 let base = self.lower(b);
                 while n.as_integer().is_some_and(|k| k >= 1) {
-                    let Some(i) = num.iter().position(|&v| self.ops.contains_key(&Op::Div(v, base))) else { break };
-                    num[i] = self.ops[&Op::Div(num[i], base)];
+                    let Some(i) = num.iter().position(|&v| self.state.ops.contains_key(&Op::Div(v, base))) else { break };
+                    num[i] = self.state.ops[&Op::Div(num[i], base)];
                     n = n.sub(Number::ONE);
                 }
             }
@@ -588,7 +656,7 @@ impl Lowering<'_> {
                 for j in i + 1..operands.len() {
                     let (a, b) = (operands[i], operands[j]);
                     let op = if key(b) < key(a) { Op::Mul(b, a) } else { Op::Mul(a, b) };
-                    if let Some(&done) = self.ops.get(&op) {
+                    if let Some(&done) = self.state.ops.get(&op) {
                         operands[i] = done;
                         operands.remove(j);
                         continue 'again;

@@ -5,6 +5,7 @@
 //! made), `expand`, `diff`, `substitute`, `print` / `eval`, and `cse` (lowering to a
 //! [`Program`]).
 
+pub mod cost;
 mod cse;
 mod diff;
 mod eval;

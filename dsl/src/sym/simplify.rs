@@ -494,22 +494,25 @@ impl Exprs {
             return Some(done);
         }
         let start = self.len();
+        // Work done: nodes made, and products formed by distributing (each costs a node
+        // lookup, and a sum of many terms costs its sorting).
+        let mut products = 0usize;
         let order = self.postorder(&[e], |id| !self.expand_memo.contains_key(&id));
         for id in order {
             if self.expand_memo.contains_key(&id) {
                 continue;
             }
-            let room = budget.saturating_sub(self.len() - start);
+            let room = budget.saturating_sub(self.len() - start + products);
             let node = self.node(id).map_children(|c| self.expand_memo[&c]);
             let result = match node {
                 Node::Num(_) | Node::Pi | Node::Sym(_) => id,
                 Node::Add(terms) => self.add(&terms),
-                Node::Mul(factors) => self.distribute(&factors, room)?,
+                Node::Mul(factors) => self.distribute(&factors, room, &mut products)?,
                 Node::Pow(base, exponent) => {
                     match (self.node(base), self.as_number(exponent).and_then(Number::as_integer)) {
                         (Node::Add(_), Some(n)) if (2..=MAX_EXPANDED_POWER).contains(&n) => {
                             let copies = vec![base; n as usize];
-                            self.distribute(&copies, room)?
+                            self.distribute(&copies, room, &mut products)?
                         }
                         _ => self.pow(base, exponent),
                     }
@@ -517,23 +520,25 @@ impl Exprs {
                 Node::Call(func, arg) => self.call(func, arg),
             };
             self.expand_memo.insert(id, result);
-            if self.len() - start > budget {
+            if self.len() - start + products > budget {
                 return None;
             }
         }
         Some(self.expand_memo[&e])
     }
 
-    /// The expanded product of already expanded factors, or `None` if it has more than
-    /// `room` terms.
-    fn distribute(&mut self, factors: &[ExprId], room: usize) -> Option<ExprId> {
+    /// The expanded product of already expanded factors, or `None` if forming it takes
+    /// more than `room` products; `products` counts those formed.
+    fn distribute(&mut self, factors: &[ExprId], room: usize, products: &mut usize) -> Option<ExprId> {
         let mut terms = vec![self.one()];
+        let mut made = 0usize;
         for &f in factors {
             let parts: Vec<ExprId> = match self.node(f) {
                 Node::Add(ts) => ts.to_vec(),
                 _ => vec![f],
             };
-            if terms.len().saturating_mul(parts.len()) > room {
+            made = made.saturating_add(terms.len().saturating_mul(parts.len()));
+            if made > room {
                 return None;
             }
             let mut next = Vec::with_capacity(terms.len() * parts.len());
@@ -544,6 +549,7 @@ impl Exprs {
             }
             terms = next;
         }
+        *products += made;
         Some(self.add(&terms))
     }
 

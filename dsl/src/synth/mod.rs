@@ -260,8 +260,9 @@ fn controller(
             let kd = settings.number(model, "kd", diags).unwrap_or(Number::ZERO);
             let (f, g) = crate::lie::nominal_fields(model);
             let states = model.state_symbols();
-            let rate = crate::lie::lie_derivative(&mut model.exprs, on, &f, &states, &[]);
-            let moved = crate::lie::lie_derivative(&mut model.exprs, on, &g[0], &states, &[]);
+            let mut context = crate::sym::cost::Context::new(&states);
+            let rate = crate::lie::lie_derivative(&mut model.exprs, on, &f, &states, &mut context);
+            let moved = crate::lie::lie_derivative(&mut model.exprs, on, &g[0], &states, &mut context);
             let moved = model.exprs.expand(moved);
             if !kd.is_zero() && !model.exprs.is_zero(moved) {
                 // error: `kd` needs the rate of `on` from the state

@@ -172,7 +172,7 @@ impl Minors<'_> {
             sign_negative = !sign_negative;
         }
         let sum = ex.add(&terms);
-        let d = ex.expand(sum);
+        let d = ex.expand_bounded(sum);
         self.memo.insert((rows, cols), d);
         d
     }
