@@ -10,7 +10,7 @@
 
 use crate::diag::{Diagnostic, Diagnostics};
 use crate::model::Model;
-use crate::sym::cost::{Context, EXPAND_LIMIT};
+use crate::sym::cost::{Context, EXPAND_BUDGET, EXPAND_LIMIT, FACTOR_LIMIT};
 use crate::sym::{ExprId, Exprs, Node, Program, SymbolId};
 
 /// How many random states confirm an identically-zero decision.
@@ -195,7 +195,10 @@ pub fn lie_derivative(
     if exprs.tree_size(built) > EXPAND_LIMIT {
         return built;
     }
-    let expanded = exprs.expand(built);
+    let Some(expanded) = exprs.expand_within(built, EXPAND_BUDGET) else { return built };
+    if exprs.tree_size(expanded) > FACTOR_LIMIT {
+        return context.cheapest(exprs, &[built, expanded]);
+    }
     let factored = exprs.factor(expanded);
     context.cheapest(exprs, &[built, expanded, factored])
 }

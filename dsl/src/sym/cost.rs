@@ -16,6 +16,11 @@ use super::expr::{ExprId, Exprs, SymbolId};
 /// count changes with the limit anywhere from 300 to unlimited.
 pub const EXPAND_LIMIT: u64 = 1000;
 
+/// The largest expanded expression (as a tree) that is factored again: factoring a sum
+/// compares every term's factors with every other's. The gallery's largest, the
+/// two-link arm's L_g L_f^3 h expanded, is under 3,000.
+pub const FACTOR_LIMIT: u64 = 20_000;
+
 /// How much work (new nodes, and products formed by distributing) the expansion of an
 /// expression a model derives may take before it is abandoned and the expression kept
 /// as built: a state equation, an acceleration from a Lagrangian, a Lie derivative
