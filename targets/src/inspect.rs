@@ -27,6 +27,10 @@ pub struct Report {
     /// model's `operating` line, or x = 0).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub zero_dynamics: Option<ZeroDynamicsEntry>,
+    /// The subexpressions shared by the expressions below, each printed once: the texts
+    /// of `lie`, `decoupling`, `inverse` and `explain` may name them, and a let's value
+    /// names only the lets before it.
+    pub lets: Vec<LetEntry>,
     pub lie: Vec<LieEntry>,
     /// `decoupling[i][j]` = L_gj L_f^(r_i - 1) h_i, in `.lie` syntax.
     pub decoupling: Vec<Vec<String>>,
@@ -43,6 +47,13 @@ pub struct Report {
     /// With `--explain`: the state equations, and what a `lagrangian` block derived.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub explain: Option<Explain>,
+}
+
+/// A shared subexpression: `let name = value`.
+#[derive(Debug, Serialize)]
+pub struct LetEntry {
+    pub name: String,
+    pub value: String,
 }
 
 /// The zero dynamics linearized at the operating point `state` (held by `input`).
@@ -98,29 +109,48 @@ pub struct EulerLagrange {
     pub accelerations: Vec<String>,
 }
 
-/// The state equations and, for a Lagrangian model, the Euler-Lagrange equations.
-pub fn explain(analyzed: &Analyzed) -> Explain {
+/// Every expression `--explain` prints: the state equations, then what a `lagrangian`
+/// block derived.
+fn explain_roots(analyzed: &Analyzed) -> Vec<ExprId> {
     let model = &analyzed.model;
-    let ex = &model.exprs;
+    let mut roots: Vec<ExprId> = Vec::new();
+    for i in 0..model.states.len() {
+        roots.push(model.f[i]);
+        roots.extend(model.g.iter().map(|g| g[i]));
+    }
+    if let Some(m) = &model.mechanics {
+        roots.push(m.lagrangian);
+        roots.extend(&m.forces);
+        roots.extend(m.mass_matrix.iter().flatten());
+        roots.push(m.determinant);
+        roots.extend(m.lhs.iter().chain(&m.rhs).chain(&m.accelerations));
+    }
+    roots
+}
+
+/// The state equations and, for a Lagrangian model, the Euler-Lagrange equations, each
+/// expression's text from `text`.
+fn explain(analyzed: &Analyzed, text: &dyn Fn(ExprId) -> String) -> Explain {
+    let model = &analyzed.model;
     let state_equations = model
         .states
         .iter()
         .enumerate()
         .map(|(i, s)| StateEquation {
             state: s.name.clone(),
-            f: ex.print(model.f[i]),
-            g: model.g.iter().map(|g| ex.print(g[i])).collect(),
+            f: text(model.f[i]),
+            g: model.g.iter().map(|g| text(g[i])).collect(),
         })
         .collect();
     let lagrangian = model.mechanics.as_ref().map(|m| EulerLagrange {
         coordinates: m.coordinates.clone(),
-        lagrangian: ex.print(m.lagrangian),
-        forces: m.forces.iter().map(|&e| ex.print(e)).collect(),
-        mass_matrix: m.mass_matrix.iter().map(|row| row.iter().map(|&e| ex.print(e)).collect()).collect(),
+        lagrangian: text(m.lagrangian),
+        forces: m.forces.iter().map(|&e| text(e)).collect(),
+        mass_matrix: m.mass_matrix.iter().map(|row| row.iter().map(|&e| text(e)).collect()).collect(),
         blocks: m.blocks.iter().map(|b| b.coordinates.iter().map(|&i| m.coordinates[i].clone()).collect()).collect(),
-        determinant: ex.print(m.determinant),
-        equations: m.lhs.iter().zip(&m.rhs).map(|(&l, &r)| (ex.print(l), ex.print(r))).collect(),
-        accelerations: m.accelerations.iter().map(|&e| ex.print(e)).collect(),
+        determinant: text(m.determinant),
+        equations: m.lhs.iter().zip(&m.rhs).map(|(&l, &r)| (text(l), text(r))).collect(),
+        accelerations: m.accelerations.iter().map(|&e| text(e)).collect(),
     });
     Explain { state_equations, lagrangian }
 }
@@ -218,13 +248,27 @@ pub struct SizeEntry {
 }
 
 /// Builds the report; `param_values` is every symbol's value (parameters from the file or
-/// `--param`), `at` the state for `values`.
-pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>) -> Report {
+/// `--param`), `at` the state for `values`, `explain` whether to add the derived
+/// equations of motion. Every expression is printed once, together
+/// ([`Exprs::print_shared`](liectl_dsl::sym::Exprs::print_shared)): what they share
+/// becomes the report's `lets`.
+pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>, explain: bool) -> Report {
     let shown = display_forms(analyzed);
+    let show = |e: ExprId| shown.get(&e).copied().unwrap_or(e);
     let model = &analyzed.model;
     let analysis = &analyzed.analysis;
     let exprs = &model.exprs;
-    let print = |e: &ExprId| exprs.print(shown.get(e).copied().unwrap_or(*e));
+    let mut roots: Vec<ExprId> = analysis.outputs.iter().flat_map(|o| o.lf.iter().chain(&o.lg_lf)).map(|&e| show(e)).collect();
+    roots.extend(analysis.inverse.iter().flatten().flatten().map(|&e| show(e)));
+    if explain {
+        roots.extend(explain_roots(analyzed));
+    }
+    let printed = exprs.print_shared(&roots);
+    let texts: std::collections::HashMap<ExprId, &str> =
+        roots.iter().copied().zip(printed.roots.iter().map(String::as_str)).collect();
+    let text = |e: ExprId| texts[&e].to_string();
+    let print = |e: &ExprId| text(show(*e));
+    let lets = printed.lets.iter().map(|(name, value)| LetEntry { name: name.clone(), value: value.clone() }).collect();
     let lie = analysis
         .outputs
         .iter()
@@ -336,6 +380,7 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>) ->
                 summary: z.describe(model),
             }
         }),
+        lets,
         lie,
         decoupling: analysis.decoupling.iter().map(|row| row.iter().map(print).collect()).collect(),
         inverse: analysis.inverse.as_ref().map(|b| b.iter().map(|row| row.iter().map(print).collect()).collect()),
@@ -343,20 +388,20 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>) ->
         warnings: analyzed.diagnostics.warnings().map(|d| d.message.clone()).collect(),
         singularity: singularity_text(analyzed),
         sizes,
-        explain: None,
+        explain: explain.then(|| self::explain(analyzed, &text)),
     }
 }
 
 /// The form each derived expression is shown in: expanded (every term on its own, as in a
 /// paper's appendix) unless that is more than twice the size of the form liectl keeps
-/// for code generation (the cheaper one).
+/// for code generation (the cheaper one), or takes more than the expansion budget.
 pub fn display_forms(analyzed: &mut Analyzed) -> std::collections::HashMap<ExprId, ExprId> {
     let exprs = &mut analyzed.model.exprs;
     let mut shown = std::collections::HashMap::new();
     let roots: Vec<ExprId> =
         analyzed.analysis.outputs.iter().flat_map(|o| o.lf.iter().chain(&o.lg_lf).copied()).collect();
     for e in roots {
-        let expanded = exprs.expand(e);
+        let Some(expanded) = exprs.expand_within(e, liectl_dsl::sym::cost::EXPAND_BUDGET) else { continue };
         if exprs.tree_size(expanded) <= 2 * exprs.tree_size(e) {
             shown.insert(e, expanded);
         }
@@ -407,6 +452,13 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
         model.params.iter().map(|p| format!("{} = {}", p.name, param_values[p.symbol.0 as usize])).collect();
     if !params.is_empty() {
         let _ = writeln!(out, "  parameters  {}", params.join(", "));
+    }
+    if !report.lets.is_empty() {
+        let _ = writeln!(out, "\nshared subexpressions (each written once; the expressions below name them):");
+        let width = report.lets.iter().map(|l| l.name.len()).max().unwrap_or(0);
+        for l in &report.lets {
+            let _ = writeln!(out, "  {:<width$} = {}", l.name, l.value);
+        }
     }
     if let Some(explain) = &report.explain {
         render_explain(&mut out, analyzed, explain);
@@ -531,8 +583,7 @@ mod explain_tests {
         let file = SourceFile::new("pendulum_el.lie", text);
         let mut analyzed = liectl_dsl::analyze(&file, &Default::default()).expect("a valid model");
         let values = analyzed.model.default_symbol_values();
-        let mut report = report(&mut analyzed, &values, None);
-        report.explain = Some(explain(&analyzed));
+        let report = report(&mut analyzed, &values, None, true);
         let text = render_text(&analyzed, &report, &values);
         for line in [
             "  L     = 0.5*J*q'^2 + MgL*cos(q)",

@@ -373,10 +373,7 @@ fn inspect_command(
         }
     };
     let values = lie::symbol_values(model, &options);
-    let mut report = inspect::report(&mut analyzed, &values, at.as_ref());
-    if explain {
-        report.explain = Some(inspect::explain(&analyzed));
-    }
+    let report = inspect::report(&mut analyzed, &values, at.as_ref(), explain);
     if json {
         match serde_json::to_string_pretty(&report) {
             Ok(text) => print_stdout(&format!("{text}\n")),

@@ -11,7 +11,7 @@ mod plant;
 mod program;
 
 use crate::Compiled;
-use crate::sym::{Number, Program, SymbolId};
+use crate::sym::{ExprId, Number, Program, SymbolId};
 use proc_macro2::TokenStream;
 use program::Scope;
 use quote::quote;
@@ -297,12 +297,17 @@ fn f64_literal(v: f64) -> TokenStream {
 fn dynamics_docs(compiled: &Compiled) -> String {
     let model = &compiled.analyzed.model;
     let ex = &model.exprs;
+    let n = model.states.len();
+    let mut roots: Vec<ExprId> = model.f.clone();
+    roots.extend(model.g.iter().flatten());
+    let printed = ex.print_shared(&roots);
     let mut doc = String::from(" The plant, x' = f(x) + g(x) u:\n\n ```text\n");
+    doc += &let_lines(&printed);
     for (i, s) in model.states.iter().enumerate() {
-        let mut line = ex.print(model.f[i]);
+        let mut line = printed.roots[i].clone();
         for (j, u) in model.inputs.iter().enumerate() {
             if !ex.is_zero(model.g[j][i]) {
-                line = crate::model::input_term(&line, &ex.print(model.g[j][i]), &u.name);
+                line = crate::model::input_term(&line, &printed.roots[n + n * j + i], &u.name);
             }
         }
         let line = format!(" {}' = {line}", s.name);
@@ -315,18 +320,32 @@ fn dynamics_docs(compiled: &Compiled) -> String {
 
 fn lie_docs(compiled: &Compiled) -> String {
     let model = &compiled.analyzed.model;
-    let ex = &model.exprs;
+    let outputs = &compiled.analyzed.analysis.outputs;
+    let roots: Vec<ExprId> = outputs.iter().flat_map(|o| o.lf.iter().chain(&o.lg_lf).copied()).collect();
+    let printed = model.exprs.print_shared(&roots);
+    let mut texts = printed.roots.iter();
     let mut doc = String::from(" The Lie derivatives:\n\n ```text\n");
-    for o in &compiled.analyzed.analysis.outputs {
-        for (k, &e) in o.lf.iter().enumerate() {
-            doc += &format!(" L_f^{k} {} = {}\n", o.name, ex.print(e));
+    doc += &let_lines(&printed);
+    for o in outputs {
+        for (k, text) in texts.by_ref().take(o.lf.len()).enumerate() {
+            doc += &format!(" L_f^{k} {} = {text}\n", o.name);
         }
-        for (j, &e) in o.lg_lf.iter().enumerate() {
-            doc += &format!(" L_{} L_f^{} {} = {}\n", model.inputs[j].name, o.relative_degree - 1, o.name, ex.print(e));
+        for (j, text) in texts.by_ref().take(o.lg_lf.len()).enumerate() {
+            doc += &format!(" L_{} L_f^{} {} = {text}\n", model.inputs[j].name, o.relative_degree - 1, o.name);
         }
     }
     doc += " ```";
     doc
+}
+
+/// The shared subexpressions of a doc block's formulas, one `let` line each, then a
+/// blank line (nothing without any).
+fn let_lines(printed: &crate::sym::Shared) -> String {
+    let mut out: String = printed.lets.iter().map(|(name, value)| format!(" let {name} = {value}\n")).collect();
+    if !out.is_empty() {
+        out.push_str(" \n");
+    }
+    out
 }
 
 /// "1 operation after CSE", "24 operations after CSE".

@@ -22,7 +22,7 @@ pub use cse::{Builder, Op, Operand, OperationCounts, Program};
 pub use expr::{ExprId, Exprs, Func, Node, SymbolId};
 pub use interp::Tape;
 pub use number::Number;
-pub use print::format_number;
+pub use print::{Shared, format_number};
 pub use refactor::refactor;
 pub use simplify::{FUNCTION_RULES, FunctionRule, Symmetry};
 

@@ -7,6 +7,7 @@
 
 use super::expr::{ExprId, Exprs, Node};
 use super::number::Number;
+use rustc_hash::FxHashMap as HashMap;
 
 /// Binding strength, loosest first; a subexpression is parenthesized when it binds more
 /// loosely than its position needs.
@@ -19,22 +20,129 @@ enum Prec {
     Atom,
 }
 
+/// Expressions printed together, each shared subexpression once: `lets` are
+/// `(name, text)` in dependency order (a let's text names only earlier lets), `roots` the
+/// roots' texts, which may name any let. Read back after the lets, every text is the
+/// node it was printed from.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Shared {
+    pub lets: Vec<(String, String)>,
+    pub roots: Vec<String>,
+}
+
+/// The printed size (in nodes, a let's name counting one) up to which a subexpression
+/// used more than once is written out at each use instead of being named.
+const INLINE_SIZE: usize = 6;
+
+/// One piece of a node's text: literal text, or a child to write at a precedence.
+enum Piece {
+    Text(String),
+    Str(&'static str),
+    Node(ExprId, Prec),
+    /// A term of a sum or a product written with its sign dropped (the caller wrote it).
+    Term(ExprId, bool),
+    /// `b^x` for a positive number `x`.
+    Power(ExprId, Number),
+}
+
 impl Exprs {
-    /// `e` in `.lie` syntax.
+    /// `e` in `.lie` syntax, written out in full (as a tree: a shared node is written at
+    /// every use). For derived expressions, [`print_shared`](Self::print_shared) writes
+    /// text proportional to the graph.
     pub fn print(&self, e: ExprId) -> String {
         let mut out = String::new();
-        self.write(e, Prec::Sum, &mut out);
+        self.write(e, Prec::Sum, &|_| None, &mut out);
         out
     }
 
-    fn write(&self, e: ExprId, min: Prec, out: &mut String) {
-        let prec = self.precedence(e);
-        if prec < min {
-            out.push('(');
-            self.write_bare(e, out);
-            out.push(')');
-        } else {
-            self.write_bare(e, out);
+    /// `roots` in `.lie` syntax, together: a subexpression used more than once and
+    /// larger than a few nodes is written once, as a `let` the texts name (`t1`, `t2`,
+    /// ..., skipping the arena's symbol names). The text is proportional to the graph
+    /// however large the tree.
+    pub fn print_shared(&self, roots: &[ExprId]) -> Shared {
+        let order = self.postorder(roots, |_| true);
+        let mut uses: HashMap<ExprId, usize> = HashMap::default();
+        for &r in roots {
+            *uses.entry(r).or_default() += 1;
+        }
+        for &id in &order {
+            self.node(id).for_each_child(|c| *uses.entry(c).or_default() += 1);
+        }
+        // Children first: a node's printed size counts a named child as one.
+        let mut size: HashMap<ExprId, usize> = HashMap::default();
+        let mut names: HashMap<ExprId, String> = HashMap::default();
+        let mut next = 1usize;
+        let mut named_in_order = Vec::new();
+        for &id in &order {
+            let mut n = 1usize;
+            self.node(id).for_each_child(|c| n = n.saturating_add(if names.contains_key(&c) { 1 } else { size[&c] }));
+            size.insert(id, n);
+            if uses[&id] >= 2 && n > INLINE_SIZE {
+                let name = loop {
+                    let name = format!("t{next}");
+                    next += 1;
+                    if self.lookup_symbol(&name).is_none() {
+                        break name;
+                    }
+                };
+                names.insert(id, name);
+                named_in_order.push(id);
+            }
+        }
+        let text = |e: ExprId| {
+            // The node itself in full, its named children by name.
+            let mut out = String::new();
+            self.write(e, Prec::Sum, &|c| if c == e { None } else { names.get(&c).map(String::as_str) }, &mut out);
+            out
+        };
+        Shared {
+            lets: named_in_order.iter().map(|&id| (names[&id].clone(), text(id))).collect(),
+            roots: roots.iter().map(|&r| text(r)).collect(),
+        }
+    }
+
+    /// Writes `e` (parenthesized if it binds more loosely than `min`) without recursion:
+    /// the pieces still to write wait on a stack. `named` gives the name a node is
+    /// written as instead of its text.
+    fn write<'n>(&self, e: ExprId, min: Prec, named: &dyn Fn(ExprId) -> Option<&'n str>, out: &mut String) {
+        let mut stack = vec![Piece::Node(e, min)];
+        while let Some(piece) = stack.pop() {
+            let pieces = match piece {
+                Piece::Text(t) => {
+                    out.push_str(&t);
+                    continue;
+                }
+                Piece::Str(t) => {
+                    out.push_str(t);
+                    continue;
+                }
+                Piece::Node(e, min) => {
+                    if let Some(name) = named(e) {
+                        out.push_str(name);
+                        continue;
+                    }
+                    let mut pieces = Vec::new();
+                    if self.precedence(e) < min {
+                        pieces.push(Piece::Str("("));
+                        self.bare(e, named, &mut pieces);
+                        pieces.push(Piece::Str(")"));
+                    } else {
+                        self.bare(e, named, &mut pieces);
+                    }
+                    pieces
+                }
+                Piece::Term(e, abs) => {
+                    let mut pieces = Vec::new();
+                    self.term(e, abs, &mut pieces);
+                    pieces
+                }
+                Piece::Power(b, x) => {
+                    let mut pieces = Vec::new();
+                    self.power(b, x, &mut pieces);
+                    pieces
+                }
+            };
+            stack.extend(pieces.into_iter().rev());
         }
     }
 
@@ -55,41 +163,42 @@ impl Exprs {
         }
     }
 
-    fn write_bare(&self, e: ExprId, out: &mut String) {
+    /// The pieces of `e` itself, unparenthesized.
+    fn bare<'n>(&self, e: ExprId, named: &dyn Fn(ExprId) -> Option<&'n str>, out: &mut Vec<Piece>) {
         match self.node(e) {
-            Node::Num(n) => out.push_str(&format_number(*n)),
-            Node::Pi => out.push_str("pi"),
-            Node::Sym(s) => out.push_str(self.symbol_name(*s)),
+            Node::Num(n) => out.push(Piece::Text(format_number(*n))),
+            Node::Pi => out.push(Piece::Str("pi")),
+            Node::Sym(s) => out.push(Piece::Text(self.symbol_name(*s).to_string())),
             Node::Call(f, a) => {
-                out.push_str(f.name());
-                out.push('(');
-                self.write(*a, Prec::Sum, out);
-                out.push(')');
+                out.push(Piece::Str(f.name()));
+                out.push(Piece::Str("("));
+                out.push(Piece::Node(*a, Prec::Sum));
+                out.push(Piece::Str(")"));
             }
             Node::Add(terms) => {
                 let (constants, rest): (Vec<ExprId>, Vec<ExprId>) =
                     terms.iter().partition(|&&t| self.as_number(t).is_some());
                 for (i, &t) in rest.iter().chain(&constants).enumerate() {
-                    let negative = self.could_extract_minus_term(t);
+                    // A named term keeps its sign in its name.
+                    let negative = named(t).is_none() && self.could_extract_minus_term(t);
                     match (i, negative) {
-                        (0, false) => self.write(t, Prec::Sum, out),
+                        (0, false) => out.push(Piece::Node(t, Prec::Sum)),
                         (0, true) => {
-                            out.push('-');
-                            self.write_term(t, true, out);
+                            out.push(Piece::Str("-"));
+                            out.push(Piece::Term(t, true));
                         }
                         (_, false) => {
-                            out.push_str(" + ");
-                            self.write(t, Prec::Sum, out);
+                            out.push(Piece::Str(" + "));
+                            out.push(Piece::Node(t, Prec::Sum));
                         }
                         (_, true) => {
-                            out.push_str(" - ");
-                            self.write_term(t, true, out);
+                            out.push(Piece::Str(" - "));
+                            out.push(Piece::Term(t, true));
                         }
                     }
                 }
             }
-            Node::Mul(_) => self.write_term(e, false, out),
-            Node::Pow(..) => self.write_term(e, false, out),
+            Node::Mul(_) | Node::Pow(..) => out.push(Piece::Term(e, false)),
         }
     }
 
@@ -104,84 +213,64 @@ impl Exprs {
 
     /// A product (or a single power), as `c*a*b/(d*e)`; with `abs`, the coefficient's
     /// sign is left out (the caller wrote the minus).
-    fn write_term(&self, e: ExprId, abs: bool, out: &mut String) {
+    fn term(&self, e: ExprId, abs: bool, out: &mut Vec<Piece>) {
         let factors: Vec<ExprId> = match self.node(e) {
             Node::Mul(fs) => fs.to_vec(),
             _ => vec![e],
         };
         let mut coefficient = Number::ONE;
-        let mut numerator: Vec<String> = Vec::new();
-        let mut denominator: Vec<String> = Vec::new();
+        let mut numerator: Vec<Vec<Piece>> = Vec::new();
+        let mut denominator: Vec<Vec<Piece>> = Vec::new();
         for f in factors {
-            let mut s = String::new();
             match *self.node(f) {
-                Node::Num(n) => {
-                    coefficient = n;
-                    continue;
-                }
+                Node::Num(n) => coefficient = n,
                 Node::Pow(b, x) => match self.as_number(x) {
-                    Some(n) if n.is_negative() => {
-                        denominator.push(self.power_text(b, n.neg()));
-                        continue;
-                    }
-                    _ => self.write_power(b, x, &mut s),
+                    Some(n) if n.is_negative() => denominator.push(vec![Piece::Power(b, n.neg())]),
+                    Some(n) => numerator.push(vec![Piece::Power(b, n)]),
+                    None => numerator.push(vec![Piece::Node(b, Prec::Atom), Piece::Str("^"), Piece::Node(x, Prec::Atom)]),
                 },
-                _ => self.write(f, Prec::Unary, &mut s),
+                _ => numerator.push(vec![Piece::Node(f, Prec::Unary)]),
             }
-            numerator.push(s);
         }
         if abs {
             coefficient = coefficient.abs();
         }
         let unit = coefficient.is_one() && coefficient.is_exact();
         if coefficient == Number::MINUS_ONE && !numerator.is_empty() {
-            out.push('-');
+            out.push(Piece::Str("-"));
         } else if !unit || numerator.is_empty() {
-            numerator.insert(0, format_number_in(coefficient, Prec::Product));
+            numerator.insert(0, vec![Piece::Text(format_number_in(coefficient, Prec::Product))]);
         }
-        out.push_str(&numerator.join("*"));
-        match denominator.len() {
-            0 => {}
-            1 => {
-                out.push('/');
-                out.push_str(&denominator[0]);
+        for (i, pieces) in numerator.into_iter().enumerate() {
+            if i > 0 {
+                out.push(Piece::Str("*"));
             }
-            _ => {
-                out.push_str("/(");
-                out.push_str(&denominator.join("*"));
-                out.push(')');
+            out.extend(pieces);
+        }
+        let several = denominator.len() > 1;
+        if !denominator.is_empty() {
+            out.push(Piece::Str(if several { "/(" } else { "/" }));
+            for (i, pieces) in denominator.into_iter().enumerate() {
+                if i > 0 {
+                    out.push(Piece::Str("*"));
+                }
+                out.extend(pieces);
+            }
+            if several {
+                out.push(Piece::Str(")"));
             }
         }
     }
 
-    /// `b^x` for a positive numeric exponent.
-    fn power_text(&self, b: ExprId, x: Number) -> String {
-        let mut s = String::new();
+    /// `b^x` for a positive number `x` (`b` itself for 1, `sqrt(b)` for 1/2).
+    fn power(&self, b: ExprId, x: Number, out: &mut Vec<Piece>) {
         if x.is_one() && x.is_exact() {
-            self.write(b, Prec::Unary, &mut s);
-            return s;
+            out.push(Piece::Node(b, Prec::Unary));
+        } else if x == Number::HALF {
+            out.extend([Piece::Str("sqrt("), Piece::Node(b, Prec::Sum), Piece::Str(")")]);
+        } else {
+            out.extend([Piece::Node(b, Prec::Atom), Piece::Str("^"), Piece::Text(format_number_in(x, Prec::Atom))]);
         }
-        if x == Number::HALF {
-            s.push_str("sqrt(");
-            self.write(b, Prec::Sum, &mut s);
-            s.push(')');
-            return s;
-        }
-        self.write(b, Prec::Atom, &mut s);
-        s.push('^');
-        s.push_str(&format_number_in(x, Prec::Atom));
-        s
-    }
-
-    /// A power in a numerator or on its own.
-    fn write_power(&self, b: ExprId, x: ExprId, out: &mut String) {
-        if let Some(n) = self.as_number(x) {
-            out.push_str(&self.power_text(b, n));
-            return;
-        }
-        self.write(b, Prec::Atom, out);
-        out.push('^');
-        self.write(x, Prec::Atom, out);
     }
 }
 
