@@ -258,7 +258,8 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>, ex
     let model = &analyzed.model;
     let analysis = &analyzed.analysis;
     let exprs = &model.exprs;
-    let mut roots: Vec<ExprId> = analysis.outputs.iter().flat_map(|o| o.lf.iter().chain(&o.lg_lf)).map(|&e| show(e)).collect();
+    let mut roots: Vec<ExprId> =
+        analysis.outputs.iter().flat_map(|o| o.lf.iter().chain(&o.lg_lf)).map(|&e| show(e)).collect();
     roots.extend(analysis.inverse.iter().flatten().flatten().map(|&e| show(e)));
     if explain {
         roots.extend(explain_roots(analyzed));

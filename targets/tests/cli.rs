@@ -40,6 +40,60 @@ fn json_has_the_documented_shape() {
     }
 }
 
+/// The JSON's expressions name its `lets`; read back with them (each let substituted
+/// into what follows it), every derivative evaluates to the value `--at` reports.
+#[test]
+fn expressions_read_back_through_their_lets() {
+    use liectl_dsl::sym::Exprs;
+    let models = [
+        ("two_link_flexible_arm.lie", "q1=0.3,w1=-0.4,q2=0.7,w2=0.2,th1=0.1,v1=0.5,th2=-0.2,v2=0.3"),
+        ("two_link_flexible_arm_el.lie", "q1=0.3,q1'=-0.4,q2=0.7,q2'=0.2,th1=0.1,th1'=0.5,th2=-0.2,th2'=0.3"),
+        ("flexible_joint.lie", "theta1=0.3,omega1=-0.4,theta2=0.02,omega2=0.2"),
+    ];
+    fn read(
+        ex: &mut Exprs,
+        text: &str,
+        lets: &std::collections::HashMap<liectl_dsl::sym::SymbolId, liectl_dsl::sym::ExprId>,
+    ) -> liectl_dsl::sym::ExprId {
+        let e = liectl_dsl::check::parse_expression(ex, text).unwrap_or_else(|e| panic!("{text}: {e}"));
+        ex.substitute(e, lets)
+    }
+    for (name, at) in models {
+        let path = example(name);
+        let v = json(&["inspect", path.to_str().unwrap(), "--json", "--at", at]);
+        let mut ex = Exprs::new();
+        let mut lets = std::collections::HashMap::new();
+        for l in v["lets"].as_array().unwrap() {
+            let value = read(&mut ex, l["value"].as_str().unwrap(), &lets);
+            let symbol = ex.symbol(l["name"].as_str().unwrap());
+            lets.insert(symbol, value);
+        }
+        // Every symbol's value: the file's parameters, the state of `--at`.
+        let file = liectl_dsl::source::SourceFile::read(&path).unwrap();
+        let analyzed = liectl_dsl::analyze(&file, &Default::default()).unwrap();
+        let model = &analyzed.model;
+        let mut known: std::collections::HashMap<String, f64> =
+            model.params.iter().map(|p| (p.name.clone(), p.value.to_f64())).collect();
+        for pair in at.split(',') {
+            let (n, x) = pair.split_once('=').unwrap();
+            known.insert(n.to_string(), x.parse().unwrap());
+        }
+        for (lie, values) in v["lie"].as_array().unwrap().iter().zip(v["values"].as_array().unwrap()) {
+            for key in ["lf", "lg_lf"] {
+                for (text, value) in lie[key].as_array().unwrap().iter().zip(values[key].as_array().unwrap()) {
+                    let e = read(&mut ex, text.as_str().unwrap(), &lets);
+                    let got = ex.eval(e, &|s| known.get(ex.symbol_name(s)).copied().unwrap_or(0.0));
+                    let want = value.as_f64().unwrap();
+                    assert!(
+                        (got - want).abs() <= 1e-9 * want.abs().max(1.0),
+                        "{name} {key}: {text} = {got}, not {want}"
+                    );
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn values_at_a_state_with_parameters_overridden() {
     let path = example("flexible_joint.lie");
@@ -226,9 +280,12 @@ fn inspect_prints_the_closed_form_inverse() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout);
     let at = text.find("its inverse in closed form").unwrap_or_else(|| panic!("{text}"));
-    assert!(text[at..].contains("J2*(I2 + m2*lc2^2)/k2 ]"), "{text}");
+    // D(q)'s constant entry, d22 = I2 + m2*lc2^2, is shared with the derivatives: a let.
+    assert!(text[at..].contains("J2*t3/k2 ]"), "{text}");
+    assert!(text.contains("  t3  = I2 + m2*lc2^2\n"), "{text}");
     let v = json(&["inspect", path.to_str().unwrap(), "--json"]);
-    assert_eq!(v["inverse"][1][1], "J2*(I2 + m2*lc2^2)/k2", "{v}");
+    assert_eq!(v["inverse"][1][1], "J2*t3/k2", "{v}");
+    assert_eq!(v["lets"][2], serde_json::json!({"name": "t3", "value": "I2 + m2*lc2^2"}), "{v}");
     let v = json(&["inspect", example("flexible_joint.lie").to_str().unwrap(), "--json"]);
     assert!(v.get("inverse").is_none(), "{v}");
 }

@@ -600,7 +600,9 @@ impl Lowering<'_> {
             if n.as_integer().is_some() {
                 let base = self.lower(b);
                 while n.as_integer().is_some_and(|k| k >= 1) {
-                    let Some(i) = num.iter().position(|&v| self.state.ops.contains_key(&Op::Div(v, base))) else { break };
+                    let Some(i) = num.iter().position(|&v| self.state.ops.contains_key(&Op::Div(v, base))) else {
+                        break;
+                    };
                     num[i] = self.state.ops[&Op::Div(num[i], base)];
                     n = n.sub(Number::ONE);
                 }

@@ -39,8 +39,7 @@ impl Exprs {
         }
         let zero = self.zero();
         let one = self.one();
-        let order =
-            self.postorder(&[e], |id| self.depends_on_any(id, &symbols) && self.memoized(memo, id).is_none());
+        let order = self.postorder(&[e], |id| self.depends_on_any(id, &symbols) && self.memoized(memo, id).is_none());
         for id in order {
             if !self.depends_on_any(id, &symbols) || self.memoized(memo, id).is_some() {
                 continue;

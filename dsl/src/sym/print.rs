@@ -227,7 +227,9 @@ impl Exprs {
                 Node::Pow(b, x) => match self.as_number(x) {
                     Some(n) if n.is_negative() => denominator.push(vec![Piece::Power(b, n.neg())]),
                     Some(n) => numerator.push(vec![Piece::Power(b, n)]),
-                    None => numerator.push(vec![Piece::Node(b, Prec::Atom), Piece::Str("^"), Piece::Node(x, Prec::Atom)]),
+                    None => {
+                        numerator.push(vec![Piece::Node(b, Prec::Atom), Piece::Str("^"), Piece::Node(x, Prec::Atom)])
+                    }
                 },
                 _ => numerator.push(vec![Piece::Node(f, Prec::Unary)]),
             }
