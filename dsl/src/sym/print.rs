@@ -30,9 +30,16 @@ pub struct Shared {
     pub roots: Vec<String>,
 }
 
-/// The printed size (in nodes, a let's name counting one) up to which a subexpression
-/// used more than once is written out at each use instead of being named.
+/// A subexpression of at most this printed size (in nodes, a let's name counting one) is
+/// written out at every use: `x^2`, `sin(q1 + q2)`, `m*l/Ja`.
 const INLINE_SIZE: usize = 6;
+
+/// A larger subexpression used more than once is written out at each use, rather than named,
+/// while the text its repetitions add is at most this many nodes (its printed size, a
+/// let's name counting one, times its uses after the first). Each node then adds a
+/// bounded amount of repeated text, so the whole stays proportional to the graph, and a
+/// short formula is not cut into lets.
+const REPEAT_LIMIT: usize = 24;
 
 /// One piece of a node's text: literal text, or a child to write at a precedence.
 enum Piece {
@@ -77,7 +84,7 @@ impl Exprs {
             let mut n = 1usize;
             self.node(id).for_each_child(|c| n = n.saturating_add(if names.contains_key(&c) { 1 } else { size[&c] }));
             size.insert(id, n);
-            if uses[&id] >= 2 && n > INLINE_SIZE {
+            if n > INLINE_SIZE && (uses[&id] - 1).saturating_mul(n) > REPEAT_LIMIT {
                 let name = loop {
                     let name = format!("t{next}");
                     next += 1;
