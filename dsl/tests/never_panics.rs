@@ -124,10 +124,16 @@ fn deep_nesting_and_long_chains() {
     // Nesting built through `let`s is not bounded by the parser's depth limit.
     let lets: String = (0..3000).map(|i| format!("let a{i} = sin(a{} + x)\n", i + 1)).collect();
     run(&format!("model m\nstate x\ninput u\n{lets}let a3000 = x\nder(x) = a0 + u\noutput y = x"));
-    // Just under the depth limit, the analysis (derivatives of derivatives) must still fit.
-    let lets: String = (0..190).map(|i| format!("let a{i} = sin(a{} + x)\n", i + 1)).collect();
-    let text = format!("model m\nstate x, v\ninput u\n{lets}let a190 = x\nder(x) = v\nder(v) = a0 + u\noutput y = x");
+    // No depth limit: every pass visits the graph children first, without recursion (or,
+    // lowering to code, in stages), so a chain 5000 levels deep is differentiated,
+    // compiled and printed.
+    let lets: String = (0..5000).map(|i| format!("let a{i} = sin(a{} + x)\n", i + 1)).collect();
+    let text = format!(
+        "model m\nstate x, v\ninput u\n{lets}let a5000 = x\nder(x) = a0 + v\nder(v) = u\noutput y = x\ncontroller fl : fl {{ poly = (s + 1)^2 }}"
+    );
     let file = SourceFile::new("deep.lie", text);
-    let analyzed = analyze(&file, &Options::default()).expect("a model 381 levels deep is accepted");
-    assert_eq!(analyzed.analysis.relative_degree, [2]);
+    let compiled = liectl_dsl::compile(&file, &Options::default()).expect("a model 10,000 levels deep is accepted");
+    assert_eq!(compiled.analyzed.analysis.relative_degree, [2]);
+    let code = liectl_dsl::emit::file(&compiled, "deep.lie", None).expect("valid Rust");
+    assert!(code.len() < 4_000_000, "{} bytes", code.len());
 }

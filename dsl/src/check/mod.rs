@@ -616,18 +616,6 @@ impl<'a> Checker<'a> {
             let mut lowerer = Lowerer { exprs: &mut self.model.exprs, diags: self.diags };
             lowerer.lower(e, &mut resolve)
         };
-        // error: this expression is nested too deeply
-        let depth = self.model.exprs.depth(result);
-        let result = if depth > crate::sym::MAX_DEPTH {
-            self.diags.push(
-                Diagnostic::error("this expression is nested too deeply")
-                    .at(e.span, format!("{depth} levels deep once its `let`s are substituted"))
-                    .note(format!("liectl accepts up to {} levels", crate::sym::MAX_DEPTH)),
-            );
-            self.model.exprs.zero()
-        } else {
-            result
-        };
         for (name, span, def) in rejected {
             let d = match def {
                 // error: unknown rate `theta3'`

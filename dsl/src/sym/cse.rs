@@ -237,6 +237,10 @@ pub struct OperationCounts {
     pub call: usize,
 }
 
+/// How many levels of an expression one lowering recursion may descend (see
+/// [`Builder::lower`]).
+const STAGE: u32 = 64;
+
 /// Builds a program from expressions and from operations given directly (for the parts
 /// of a control law that must keep their shape, such as `c_k * (z_k - y*^(k))`, which
 /// the canonical form would distribute).
@@ -301,7 +305,43 @@ impl<'a> Builder<'a> {
 
     /// The operand computing `e`, sharing what is already built.
     pub fn lower(&mut self, e: ExprId) -> Operand {
+        if self.exprs.depth(e) > 2 * STAGE {
+            self.lower_in_stages(e);
+        }
         self.lower_signed(e, false)
+    }
+
+    /// Lowering recurses into an expression as deep as it is. For a deep one (a long chain
+    /// of `let`s), the nodes every lowering of their parent computes as values (a call's
+    /// argument, a power's base, a product's factors) are lowered first, children first,
+    /// wherever their depth is within three levels of a multiple of [`STAGE`]: a descent
+    /// from any node meets one within every `STAGE` levels (it never skips more than two
+    /// levels between such nodes), and stops there, its value known.
+    fn lower_in_stages(&mut self, e: ExprId) {
+        let order = self.exprs.postorder(&[e], |id| !self.state.memo.contains_key(&(id, false)));
+        let mut values: rustc_hash::FxHashSet<ExprId> = Default::default();
+        for &p in &order {
+            match self.exprs.node(p) {
+                Node::Call(_, a) => {
+                    values.insert(*a);
+                }
+                Node::Pow(b, x) => {
+                    values.insert(*b);
+                    if self.exprs.as_number(*x).is_none() {
+                        values.insert(*x);
+                    }
+                }
+                Node::Mul(factors) => values
+                    .extend(factors.iter().filter(|&&f| !matches!(self.exprs.node(f), Node::Num(_) | Node::Pow(..)))),
+                _ => {}
+            }
+        }
+        for id in order {
+            let depth = self.exprs.depth(id);
+            if depth >= STAGE && depth % STAGE < 3 && values.contains(&id) {
+                self.lower_signed(id, false);
+            }
+        }
     }
 
     /// What lowering `e` would add: (operations that depend on a varying symbol, all

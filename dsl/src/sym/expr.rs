@@ -219,9 +219,7 @@ impl Exprs {
         id
     }
 
-    /// The length of the longest path from `e` to a leaf (a leaf has depth 1). The passes
-    /// recurse this deep, so the checker refuses expressions beyond
-    /// [`MAX_DEPTH`](crate::sym::MAX_DEPTH).
+    /// The length of the longest path from `e` to a leaf (a leaf has depth 1).
     pub fn depth(&self, e: ExprId) -> u32 {
         self.depths[e.0 as usize]
     }

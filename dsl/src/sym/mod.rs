@@ -26,10 +26,5 @@ pub use print::{Shared, format_number};
 pub use refactor::refactor;
 pub use simplify::{FUNCTION_RULES, FunctionRule, Symmetry};
 
-/// The deepest expression the checker accepts. The passes are recursive; beyond this a
-/// model (a chain of `let`s each wrapping the last in a function, say) could exhaust the
-/// stack. Real models are a few dozen levels deep.
-pub const MAX_DEPTH: u32 = 400;
-
 #[cfg(test)]
 mod tests;

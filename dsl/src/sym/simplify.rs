@@ -14,8 +14,9 @@ use super::number::Number;
 use rustc_hash::FxHashMap as HashMap;
 use std::cmp::Ordering;
 
-/// Integer powers of a sum up to this exponent are multiplied out by `expand`.
-const MAX_EXPANDED_POWER: i128 = 6;
+/// Integer powers of a sum up to this exponent are multiplied out by `expand` (a
+/// polynomial of degree 30 is `(s + 1)^30`; the work budget bounds what it costs).
+const MAX_EXPANDED_POWER: i128 = 64;
 
 /// How a function treats a negated argument.
 #[derive(Clone, Copy, Debug)]
