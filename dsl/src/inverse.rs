@@ -24,19 +24,50 @@ use std::collections::HashMap;
 
 /// A^-1, row by row (`inverse[j][i]` = d u_j / d v_i), when it simplifies as the module
 /// says; `fixed` are the symbols that do not change between steps (the parameters).
-pub fn closed_form(exprs: &mut Exprs, a: &[Vec<ExprId>], fixed: &[SymbolId]) -> Option<Vec<Vec<ExprId>>> {
+pub fn closed_form(exprs: &mut Exprs, a: &[Vec<ExprId>], fixed: &[SymbolId]) -> Result<Vec<Vec<ExprId>>, NoClosedForm> {
     let m = a.len();
     if !(2..=3).contains(&m) || a.iter().any(|row| row.len() != m) {
-        return None;
+        return Err(NoClosedForm::Size(m));
     }
     let one = exprs.one();
     let mut candidates = common_denominators(exprs, a, fixed);
     candidates.push(one);
-    candidates.into_iter().find_map(|d| over(exprs, a, d, fixed))
+    let mut largest = None;
+    for d in candidates {
+        match over(exprs, a, d, fixed) {
+            Ok(inverse) => return Ok(inverse),
+            Err(Some(nodes)) => largest = largest.max(Some(nodes)),
+            Err(None) => {}
+        }
+    }
+    Err(largest.map_or(NoClosedForm::NoIdentity, |nodes| NoClosedForm::TooLarge { nodes }))
 }
 
-/// A^-1 = adj(N) / (c d^(m-2)) with N = d A, if det N = c d^(m-1) for a fixed c.
-fn over(exprs: &mut Exprs, a: &[Vec<ExprId>], d: ExprId, fixed: &[SymbolId]) -> Option<Vec<Vec<ExprId>>> {
+/// Why [`closed_form`] found none.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NoClosedForm {
+    /// Closed forms are tried for 2x2 and 3x3 only (the runtime inverts larger ones).
+    Size(usize),
+    /// The determinant to check is larger (as a tree) than [`EXPAND_LIMIT`](crate::sym::cost::EXPAND_LIMIT).
+    TooLarge { nodes: u64 },
+    /// No identity det N = c d^(m-1) holds (or none shows without trigonometric rules).
+    NoIdentity,
+}
+
+impl std::fmt::Display for NoClosedForm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let limit = crate::sym::cost::EXPAND_LIMIT;
+        match self {
+            NoClosedForm::Size(m) => write!(f, "not tried: the decoupling matrix is {m}x{m}, closed forms are tried up to 3x3; the runtime inverts it (LU)"),
+            NoClosedForm::TooLarge { nodes } => write!(f, "not tried: its determinant has {nodes} nodes as a tree, over the budget of {limit}"),
+            NoClosedForm::NoIdentity => write!(f, "none found: A^-1 does not simplify"),
+        }
+    }
+}
+
+/// A^-1 = adj(N) / (c d^(m-2)) with N = d A, if det N = c d^(m-1) for a fixed c; else
+/// the determinant's size as a tree if that is what stopped the check.
+fn over(exprs: &mut Exprs, a: &[Vec<ExprId>], d: ExprId, fixed: &[SymbolId]) -> Result<Vec<Vec<ExprId>>, Option<u64>> {
     let m = a.len();
     let n: Vec<Vec<ExprId>> = a.iter().map(|row| row.iter().map(|&e| exprs.mul2(e, d)).collect()).collect();
     let cofactors: Vec<Vec<ExprId>> = (0..m).map(|i| (0..m).map(|j| cofactor(exprs, &n, i, j)).collect()).collect();
@@ -44,10 +75,11 @@ fn over(exprs: &mut Exprs, a: &[Vec<ExprId>], d: ExprId, fixed: &[SymbolId]) -> 
     let det = exprs.add(&terms);
     let power = exprs.int(m as i64 - 1);
     let d_power = exprs.pow(d, power);
-    if exprs.tree_size(det).max(exprs.tree_size(d_power)) > crate::sym::cost::EXPAND_LIMIT {
-        return None;
+    let nodes = exprs.tree_size(det).max(exprs.tree_size(d_power));
+    if nodes > crate::sym::cost::EXPAND_LIMIT {
+        return Err(Some(nodes));
     }
-    let c = fixed_ratio(exprs, det, d_power, fixed)?;
+    let c = fixed_ratio(exprs, det, d_power, fixed).ok_or(None)?;
     let one = exprs.one();
     let inverse_c = exprs.div(one, c);
     // 3x3: each cofactor of N divided by d exactly where it can be (polynomial division;
@@ -64,7 +96,7 @@ fn over(exprs: &mut Exprs, a: &[Vec<ExprId>], d: ExprId, fixed: &[SymbolId]) -> 
             }
         }
     };
-    Some((0..m).map(|j| (0..m).map(|i| entry(exprs, cofactors[i][j])).collect()).collect())
+    Ok((0..m).map(|j| (0..m).map(|i| entry(exprs, cofactors[i][j])).collect()).collect())
 }
 
 /// A monomial of the varying atoms: (atom, positive exponent), sorted by atom.

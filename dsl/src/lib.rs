@@ -17,9 +17,8 @@
 //! - [`emit`]: those programs as Rust tokens (the only module, with [`macro_entry`],
 //!   that touches `syn`, `quote` and `proc_macro2`).
 //!
-//! **Architecture invariant:** nothing here touches `syn`, `quote` or `proc_macro2`; the
-//! code generator will be the only module that does, so everything else is testable
-//! without rustc.
+//! **Architecture invariant:** only [`emit`] and [`macro_entry`] touch `syn`, `quote` and
+//! `proc_macro2`, so everything else is testable without rustc.
 
 pub mod check;
 pub mod diag;
@@ -29,6 +28,7 @@ pub mod ir;
 pub mod lie;
 pub mod macro_entry;
 pub mod model;
+pub mod phases;
 pub mod rest;
 pub mod source;
 pub mod sym;
@@ -38,6 +38,7 @@ pub mod zero_dynamics;
 
 use diag::Diagnostics;
 use source::SourceFile;
+use std::time::Instant;
 
 /// A model that passed every check, with its analysis, its synthesized controllers and
 /// the warnings found on the way.
@@ -47,6 +48,9 @@ pub struct Analyzed {
     pub analysis: lie::Analysis,
     pub controllers: Vec<synth::Controller>,
     pub diagnostics: Diagnostics,
+    /// What each phase cost (the analysis's own phases among them), and what any phase
+    /// left undone.
+    pub phases: phases::Phases,
 }
 
 /// An analysed model lowered to the programs code generation emits.
@@ -90,13 +94,17 @@ pub fn compile(file: &SourceFile, options: &lie::Options) -> Result<Compiled, Di
             _ => folded,
         }
     };
+    let start = Instant::now();
     ir::refactor_controllers(&kept.analyzed.model, &mut kept.ir);
+    kept.analyzed.phases.record("refactoring", start, kept.analyzed.model.exprs.len());
     Ok(kept)
 }
 
 fn compile_with(file: &SourceFile, options: &lie::Options, symbolic_consts: bool) -> Result<Compiled, Diagnostics> {
     let mut analyzed = analyze_with(file, options, symbolic_consts)?;
+    let start = Instant::now();
     let ir = ir::lower(&mut analyzed.model, &analyzed.analysis, &analyzed.controllers);
+    analyzed.phases.record("lowering to straight-line programs", start, analyzed.model.exprs.len());
     Ok(Compiled { analyzed, ir })
 }
 
@@ -108,24 +116,41 @@ pub fn analyze(file: &SourceFile, options: &lie::Options) -> Result<Analyzed, Di
 
 /// [`analyze`], with the `const`s kept as symbols if `symbolic_consts` ([`check::model_with`]).
 pub fn analyze_with(file: &SourceFile, options: &lie::Options, symbolic_consts: bool) -> Result<Analyzed, Diagnostics> {
+    let mut phases = phases::Phases::default();
     let mut diags = Diagnostics::default();
+    let start = Instant::now();
     let ast = syntax::parse(file, &mut diags);
+    phases.record("parsing", start, 0);
     if diags.barrier().is_err() {
         diags.sort();
         return Err(diags);
     }
+    let start = Instant::now();
     let mut model = check::model_with(&ast, &mut diags, symbolic_consts);
+    phases.record("checking (f and g)", start, model.exprs.len());
+    if model.exprs.expansions_over_budget() > 0 {
+        phases.note(
+            "checking (f and g)",
+            format!(
+                "{} expansions kept as written: each took more than the work budget of {} nodes",
+                model.exprs.expansions_over_budget(),
+                sym::cost::EXPAND_BUDGET
+            ),
+        );
+    }
     if diags.barrier().is_err() {
         return Err(diags);
     }
-    let Some(analysis) = lie::analyze(&mut model, options, &mut diags) else {
+    let Some(analysis) = lie::analyze(&mut model, options, &mut diags, &mut phases) else {
         diags.sort();
         return Err(diags);
     };
+    let start = Instant::now();
     let controllers = synth::controllers(&mut model, &analysis, &file.text, &mut diags);
+    phases.record("controller synthesis", start, model.exprs.len());
     diags.sort();
     if diags.has_errors() {
         return Err(diags);
     }
-    Ok(Analyzed { model, analysis, controllers, diagnostics: diags })
+    Ok(Analyzed { model, analysis, controllers, diagnostics: diags, phases })
 }

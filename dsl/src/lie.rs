@@ -11,7 +11,9 @@
 use crate::diag::{Diagnostic, Diagnostics};
 use crate::model::Model;
 use crate::sym::cost::{Context, EXPAND_BUDGET, EXPAND_LIMIT, FACTOR_LIMIT};
+use crate::phases::Phases;
 use crate::sym::{ExprId, Exprs, Node, Program, SymbolId};
+use std::time::Instant;
 
 /// How many random states confirm an identically-zero decision.
 const ZERO_CHECK_POINTS: usize = 48;
@@ -49,7 +51,8 @@ pub struct Analysis {
     pub outputs: Vec<OutputAnalysis>,
     /// `decoupling[i][j]` = L_gj L_f^(r_i - 1) h_i.
     pub decoupling: Vec<Vec<ExprId>>,
-    /// `det(decoupling)` for a square system up to 3x3 (the entry itself when 1x1).
+    /// `det(decoupling)` for a square system up to 3x3 (the entry itself when 1x1);
+    /// beyond, the singularity search evaluates it numerically.
     pub determinant: Option<ExprId>,
     /// A(x)^-1 row by row, for a 2x2 or 3x3 A whose inverse simplifies
     /// ([`crate::inverse`]: A^-1 = J K^-1 D(q) for links driven through springs).
@@ -84,8 +87,9 @@ pub struct Options {
 }
 
 /// Analyses every output of a checked model. Errors (an output no input reaches) and
-/// warnings go to `diags`; returns `None` if an output has no relative degree.
-pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) -> Option<Analysis> {
+/// warnings go to `diags`, what each part cost (and what it gave up) to `phases`; returns
+/// `None` if an output has no relative degree.
+pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics, phases: &mut Phases) -> Option<Analysis> {
     let values = symbol_values(model, options);
     let search_box = search_box(model, options);
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
@@ -94,12 +98,23 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
     let mut failed = false;
     // What the controllers' step computes: each output's derivatives, then its row of
     // the decoupling matrix; each form is chosen for what it shares with those before.
+    let start = Instant::now();
     let mut context = Context::new(&model.state_symbols());
     for index in 0..model.outputs.len() {
         match analyze_output(model, &f, &g, index, &values, &search_box, &mut rng, &mut context, diags) {
             Some(o) => outputs.push(o),
             None => failed = true,
         }
+    }
+    phases.record("Lie derivatives and relative degree", start, model.exprs.len());
+    if context.skipped() > 0 {
+        phases.note(
+            "Lie derivatives and relative degree",
+            format!(
+                "{} derivatives kept as built, their expanded and factored forms not tried: larger than {EXPAND_LIMIT} nodes as a tree, or expanding them takes more than {EXPAND_BUDGET} nodes",
+                context.skipped()
+            ),
+        );
     }
     if failed {
         return None;
@@ -109,23 +124,43 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics) ->
     let n = model.states.len();
     let total: usize = relative_degree.iter().sum();
     let square = decoupling.len() == model.inputs.len();
+    let start = Instant::now();
     let determinant =
         if square && decoupling.len() <= 3 { Some(determinant(&mut model.exprs, &decoupling)) } else { None };
     let inverse = if square {
         let fixed = model.fixed_symbols();
-        crate::inverse::closed_form(&mut model.exprs, &decoupling, &fixed)
+        match crate::inverse::closed_form(&mut model.exprs, &decoupling, &fixed) {
+            Ok(inverse) => Some(inverse),
+            Err(why) => {
+                phases.record("closed-form inverse", start, model.exprs.len());
+                if decoupling.len() > 1 {
+                    phases.note("closed-form inverse", why.to_string());
+                }
+                None
+            }
+        }
     } else {
         None
     };
-    let singularity = match determinant {
-        Some(det) => find_singularity(model, det, &values, &search_box, &mut rng),
-        None => Singularity::None,
+    if inverse.is_some() {
+        phases.record("closed-form inverse", start, model.exprs.len());
+    }
+    let start = Instant::now();
+    let singularity = if square {
+        find_singularity(model, determinant, &decoupling, &values, &search_box, &mut rng)
+    } else {
+        Singularity::None
     };
+    phases.record("singularity search", start, model.exprs.len());
     report_singularity(model, &decoupling, determinant, &singularity, diags);
+    let start = Instant::now();
     let zero_dynamics = (total < n && square).then(|| {
         let x0 = model.operating_state(&values);
         crate::zero_dynamics::linearized(model, &f, &g, &relative_degree, &values, &x0)
     });
+    if zero_dynamics.is_some() {
+        phases.record("zero dynamics", start, model.exprs.len());
+    }
     // warning: the model has zero dynamics of dimension 2 (relative degree 2 of 4 states)
     //   = note: linearized at x = 0 (V = 0), the zero dynamics have the eigenvalues ...
     if let Some(zero) = &zero_dynamics {
@@ -192,10 +227,17 @@ pub fn lie_derivative(
     context: &mut Context,
 ) -> ExprId {
     let built = lie_derivative_as_built(exprs, phi, field, states);
-    if exprs.tree_size(built) > EXPAND_LIMIT {
+    if exprs.is_zero(built) {
         return built;
     }
-    let Some(expanded) = exprs.expand_within(built, EXPAND_BUDGET) else { return built };
+    let expanded = match exprs.tree_size(built) {
+        size if size > EXPAND_LIMIT => None,
+        _ => exprs.expand_within(built, EXPAND_BUDGET),
+    };
+    let Some(expanded) = expanded else {
+        context.skip();
+        return built;
+    };
     if exprs.tree_size(expanded) > FACTOR_LIMIT {
         return context.cheapest(exprs, &[built, expanded]);
     }
@@ -263,7 +305,7 @@ fn analyze_output(
                         output.name
                     ))
                     .at(output.span, "treated as identically zero")
-                    .note(format!("the expression is `{}`", model.exprs.print(*e)))
+                    .note(format!("the expression is {}", model.exprs.print_brief(*e, MESSAGE_NODES)))
                     .note(format!("checked at {ZERO_CHECK_POINTS} random states with the file's parameter values")),
                 );
                 *e = model.exprs.zero();
@@ -354,31 +396,39 @@ fn determinant(exprs: &mut Exprs, a: &[Vec<ExprId>]) -> ExprId {
     exprs.expand_bounded(det)
 }
 
+/// Where det A(x) vanishes in the search box: `det` is its expression (up to 3x3);
+/// without it, A's entries are evaluated and the determinant taken numerically (LU).
 fn find_singularity(
     model: &Model,
-    det: ExprId,
+    det: Option<ExprId>,
+    decoupling: &[Vec<ExprId>],
     values: &[f64],
     search_box: &[(f64, f64, BoxSource)],
     rng: &mut Rng,
 ) -> Singularity {
     let exprs = &model.exprs;
     let states = model.state_symbols();
-    let program = Program::build(exprs, &[det]);
+    let roots: Vec<ExprId> = match det {
+        Some(det) => vec![det],
+        None => decoupling.iter().flatten().copied().collect(),
+    };
+    let program = Program::build(exprs, &roots);
+    let m = decoupling.len();
     let mut point = values.to_vec();
     let mut temps = Vec::new();
-    let mut out = [0.0];
-    let depends = exprs.depends_on_any(det, &states);
-    if !depends {
-        program.eval_into(&point, &mut temps, &mut out);
-        return if out[0] == 0.0 { Singularity::ZeroForTheseParameters } else { Singularity::None };
-    }
-    let mut eval = |x: &[f64], point: &mut Vec<f64>| {
-        for (&s, &v) in states.iter().zip(x) {
+    let mut out = vec![0.0; roots.len()];
+    let depends = roots.iter().any(|&e| exprs.depends_on_any(e, &states));
+    let mut eval = |x: Option<&[f64]>, point: &mut Vec<f64>| {
+        for (&s, &v) in states.iter().zip(x.unwrap_or(&[])) {
             point[s.0 as usize] = v;
         }
         program.eval_into(point, &mut temps, &mut out);
-        out[0]
+        if det.is_some() { out[0] } else { nalgebra::DMatrix::from_row_slice(m, m, &out).determinant() }
     };
+    if !depends {
+        return if eval(None, &mut point) == 0.0 { Singularity::ZeroForTheseParameters } else { Singularity::None };
+    }
+    let mut eval = |x: &[f64], point: &mut Vec<f64>| eval(Some(x), point);
     let mut samples: Vec<Vec<f64>> = Vec::with_capacity(SEARCH_POINTS + 1);
     samples.push(search_box.iter().map(|&(lo, hi, _)| 0.5 * (lo + hi)).collect());
     for _ in 0..SEARCH_POINTS {
@@ -432,7 +482,6 @@ fn report_singularity(
     singularity: &Singularity,
     diags: &mut Diagnostics,
 ) {
-    let Some(det) = det else { return };
     let what = if decoupling.len() == 1 && decoupling[0].len() == 1 {
         "the decoupling term L_g L_f^(r-1) h".to_string()
     } else {
@@ -447,21 +496,32 @@ fn report_singularity(
         Singularity::ZeroForTheseParameters => {
             Diagnostic::warning(format!("{what} is zero for the file's parameter values"))
                 .at(span, "the controller would divide by zero")
-                .note(format!("it is `{}`", model.exprs.print(det)))
+                .note(format!("it is {}", described(&model.exprs, det)))
         }
         Singularity::SignChange { at } => Diagnostic::warning(format!("{what} changes sign in the searched box"))
             .at(span, "exact linearization is singular where it vanishes")
-            .note(format!("it is `{}`", model.exprs.print(det)))
+            .note(format!("it is {}", described(&model.exprs, det)))
             .note(format!("it vanishes near {}", state_list(at)))
             .help("restrict the operating range (`state x in [lo, hi]`), or keep the trajectory away from that set"),
         Singularity::NearZero { at, ratio } => {
             Diagnostic::warning(format!("{what} comes close to zero in the searched box"))
                 .at(span, "exact linearization is poorly conditioned there")
-                .note(format!("it is `{}`", model.exprs.print(det)))
+                .note(format!("it is {}", described(&model.exprs, det)))
                 .note(format!("its smallest magnitude, {ratio:.2e} of its largest, is near {}", state_list(at)))
         }
     };
     diags.push(d);
+}
+
+/// How large an expression a message prints in full.
+const MESSAGE_NODES: u64 = 400;
+
+/// The determinant for a message: its expression, or how it was evaluated.
+fn described(exprs: &Exprs, det: Option<ExprId>) -> String {
+    match det {
+        Some(det) => exprs.print_brief(det, MESSAGE_NODES),
+        None => "det A(x), evaluated numerically (LU) from A's entries".to_string(),
+    }
 }
 
 /// The value of every symbol: parameters from the file (or `options`), states and inputs 0.

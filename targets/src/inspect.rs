@@ -41,12 +41,38 @@ pub struct Report {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub values: Option<Vec<ValueEntry>>,
     pub warnings: Vec<String>,
+    /// What the analysis left undone because it was over a budget (a closed-form inverse
+    /// not tried, derivatives kept as built), one entry per phase that did.
+    pub limits: Vec<LimitEntry>,
+    /// With `--timings`: every phase, in order.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub phases: Option<Vec<PhaseEntry>>,
     pub singularity: String,
     pub sizes: Vec<SizeEntry>,
     pub controllers: Vec<ControllerEntry>,
     /// With `--explain`: the state equations, and what a `lagrangian` block derived.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub explain: Option<Explain>,
+}
+
+/// A phase that gave something up, and why.
+#[derive(Debug, Serialize)]
+pub struct LimitEntry {
+    pub phase: String,
+    pub note: String,
+}
+
+/// One phase of the pipeline: its time and the arena's size after it.
+#[derive(Debug, Serialize)]
+pub struct PhaseEntry {
+    pub phase: String,
+    pub milliseconds: f64,
+    pub nodes: usize,
+}
+
+/// The phases as the report lists them.
+pub fn phases(phases: &liectl_dsl::phases::Phases) -> Vec<PhaseEntry> {
+    phases.0.iter().map(|p| PhaseEntry { phase: p.name.to_string(), milliseconds: p.seconds * 1e3, nodes: p.nodes }).collect()
 }
 
 /// A shared subexpression: `let name = value`.
@@ -387,6 +413,12 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>, ex
         inverse: analysis.inverse.as_ref().map(|b| b.iter().map(|row| row.iter().map(print).collect()).collect()),
         values,
         warnings: analyzed.diagnostics.warnings().map(|d| d.message.clone()).collect(),
+        limits: analyzed
+            .phases
+            .notes()
+            .map(|(phase, note)| LimitEntry { phase: phase.to_string(), note: note.to_string() })
+            .collect(),
+        phases: None,
         singularity: singularity_text(analyzed),
         sizes,
         explain: explain.then(|| self::explain(analyzed, &text)),
@@ -554,6 +586,21 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
     let _ = writeln!(out, "\ncost (nodes as a tree / distinct nodes / operations after CSE):");
     for s in &report.sizes {
         let _ = writeln!(out, "  {:<16} {} / {} / {}", s.expression, s.tree_nodes, s.dag_nodes, s.operations);
+    }
+    if !report.limits.is_empty() {
+        let _ = writeln!(out, "\nleft undone (over a budget):");
+        for l in &report.limits {
+            let _ = writeln!(out, "  {}: {}", l.phase, l.note);
+        }
+    }
+    if let Some(phases) = &report.phases {
+        let _ = writeln!(out, "\ntimings (the arena's size after each phase):");
+        let width = phases.iter().map(|p| p.phase.len()).max().unwrap_or(0);
+        for p in phases {
+            let _ = writeln!(out, "  {:<width$}  {:>9.3} ms  {:>9} nodes", p.phase, p.milliseconds, p.nodes);
+        }
+        let total: f64 = phases.iter().map(|p| p.milliseconds).sum();
+        let _ = writeln!(out, "  {:<width$}  {total:>9.3} ms", "total");
     }
     out
 }

@@ -39,6 +39,10 @@ enum Command {
         /// equations of motion (mass matrix, determinant, accelerations).
         #[arg(long)]
         explain: bool,
+        /// Also print what each phase took: its time, and the symbolic arena's size after
+        /// it (its peak: nodes are only ever added).
+        #[arg(long)]
+        timings: bool,
     },
     /// Simulate a model's controllers on a scenario: CSV, JSON or table, and plots.
     Sim {
@@ -123,8 +127,8 @@ const INVALID_MODEL: u8 = 1;
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Inspect { model, json, at, param, search_box, explain } => {
-            inspect_command(&model, json, at, param, search_box, explain)
+        Command::Inspect { model, json, at, param, search_box, explain, timings } => {
+            inspect_command(&model, json, at, param, search_box, explain, timings)
         }
         Command::Sim { model, controller, scenario, csv, plot, json } => {
             sim_command(&model, &controller, &scenario, csv.as_deref(), plot.as_deref(), json)
@@ -308,6 +312,7 @@ fn inspect_command(
     param: Option<String>,
     search_box: Option<String>,
     explain: bool,
+    timings: bool,
 ) -> ExitCode {
     let file = match SourceFile::read(path) {
         Ok(f) => f,
@@ -373,7 +378,12 @@ fn inspect_command(
         }
     };
     let values = lie::symbol_values(model, &options);
-    let report = inspect::report(&mut analyzed, &values, at.as_ref(), explain);
+    let start = std::time::Instant::now();
+    let mut report = inspect::report(&mut analyzed, &values, at.as_ref(), explain);
+    analyzed.phases.record("the report (display forms, printing)", start, analyzed.model.exprs.len());
+    if timings {
+        report.phases = Some(inspect::phases(&analyzed.phases));
+    }
     if json {
         match serde_json::to_string_pretty(&report) {
             Ok(text) => print_stdout(&format!("{text}\n")),

@@ -742,11 +742,11 @@ impl<'a> Checker<'a> {
             if let Some(&other) = inputs.iter().find(|&&w| exprs.depends_on(gj, w)) {
                 let name = &self.model.inputs[j].name;
                 let other = exprs.symbol_name(other).to_string();
-                let slope = exprs.print(gj);
+                let slope = exprs.print_brief(gj, 400);
                 self.diags.push(
                     Diagnostic::error(format!("`der({})` is not affine in the input `{name}`", state.name))
                         .at(value.span, format!("this is not of the form a(x) + b(x)*{name}"))
-                        .note(format!("its derivative with respect to `{name}` is `{slope}`, which still depends on `{other}`"))
+                        .note(format!("its derivative with respect to `{name}` is {slope}, which still depends on `{other}`"))
                         .help("liectl works on input-affine models x' = f(x) + g(x)*u; if the actuator has dynamics, give it a state"),
                 );
                 return;

@@ -33,7 +33,15 @@ impl Exprs {
     /// `e` expanded if that takes at most [`EXPAND_BUDGET`] new nodes, else `e` itself
     /// (an equal form, only not multiplied out).
     pub fn expand_bounded(&mut self, e: ExprId) -> ExprId {
-        self.expand_within(e, EXPAND_BUDGET).unwrap_or(e)
+        self.expand_within(e, EXPAND_BUDGET).unwrap_or_else(|| {
+            self.over_budget += 1;
+            e
+        })
+    }
+
+    /// How many expansions [`expand_bounded`](Self::expand_bounded) gave up so far.
+    pub fn expansions_over_budget(&self) -> usize {
+        self.over_budget
     }
 }
 
@@ -59,6 +67,9 @@ pub fn cheapest(exprs: &Exprs, candidates: &[ExprId], varying: &[SymbolId], cont
 #[derive(Debug)]
 pub struct Context {
     lowered: Option<Lowered>,
+    /// How many expressions offered to the context had only their built form costed
+    /// (too large to expand or factor): see [`Context::skipped`].
+    skipped: usize,
 }
 
 impl Context {
@@ -66,7 +77,17 @@ impl Context {
     pub fn new(varying: &[SymbolId]) -> Context {
         let mut state = Lowered::default();
         state.set_varying(varying.to_vec());
-        Context { lowered: Some(state) }
+        Context { lowered: Some(state), skipped: 0 }
+    }
+
+    /// Counts an expression whose other forms were not tried (over a limit).
+    pub fn skip(&mut self) {
+        self.skipped += 1;
+    }
+
+    /// How many expressions had only their built form.
+    pub fn skipped(&self) -> usize {
+        self.skipped
     }
 
     fn builder<'a>(&mut self, exprs: &'a Exprs) -> Builder<'a> {

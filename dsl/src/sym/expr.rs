@@ -153,6 +153,8 @@ pub struct Exprs {
     /// Vector fields directional derivatives have been taken along, by their entries.
     pub(crate) fields: HashMap<Vec<(SymbolId, ExprId)>, u32>,
     pub(crate) directional_memo: HashMap<(ExprId, u32), ExprId>,
+    /// How many [`expand_bounded`](Exprs::expand_bounded) calls went over the budget.
+    pub(crate) over_budget: usize,
 }
 
 impl Exprs {

@@ -62,6 +62,18 @@ impl Exprs {
         out
     }
 
+    /// `e` in `.lie` syntax for a message: in full up to `limit` nodes as a tree, else
+    /// its size, shared subexpressions and all (`an expression of 41000 nodes as a tree, 900
+    /// distinct`), so that no message grows with the tree.
+    pub fn print_brief(&self, e: ExprId, limit: u64) -> String {
+        let tree = self.tree_size(e);
+        if tree <= limit {
+            format!("`{}`", self.print(e))
+        } else {
+            format!("an expression of {tree} nodes as a tree, {} distinct", self.dag_size(&[e]))
+        }
+    }
+
     /// `roots` in `.lie` syntax, together: a subexpression used more than once and
     /// larger than a few nodes is written once, as a `let` the texts name (`t1`, `t2`,
     /// ..., skipping the arena's symbol names). The text is proportional to the graph
