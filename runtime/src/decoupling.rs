@@ -183,6 +183,12 @@ fn adjugate_over<T: Real, const M: usize>(cofactor: &[[T; M]; M], det: T) -> [[T
 /// A^-1 by Doolittle LU with partial pivoting (PA = LU, L unit lower triangular), then
 /// one forward and back substitution per column of P. `None` at a zero pivot.
 ///
+/// Each pivot's reciprocal is taken once and multiplied by (M divisions in all, not one
+/// per eliminated entry and per substituted one: a division costs several times a
+/// multiplication, 13 to 20 cycles against 3 to 4 on x86-64, 14 against 1 on the
+/// Cortex-M4F). The substitution for column j starts at P's row that holds e_j, below
+/// which its forward pass is all zeros.
+///
 /// ```
 /// use liectl_runtime::decoupling::lu_inverse;
 /// // A permutation matrix (every leading pivot is 0 without row exchanges).
@@ -197,6 +203,7 @@ pub fn lu_inverse<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<[[T; M]; M
     for (i, p) in perm.iter_mut().enumerate() {
         *p = i;
     }
+    let mut reciprocal = [T::ZERO; M];
     for k in 0..M {
         let mut pivot = k;
         for i in k + 1..M {
@@ -209,8 +216,9 @@ pub fn lu_inverse<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<[[T; M]; M
         }
         lu.swap(k, pivot);
         perm.swap(k, pivot);
+        reciprocal[k] = T::ONE / lu[k][k];
         for i in k + 1..M {
-            let l = lu[i][k] / lu[k][k];
+            let l = lu[i][k] * reciprocal[k];
             lu[i][k] = l;
             for j in k + 1..M {
                 let u = lu[k][j];
@@ -220,11 +228,14 @@ pub fn lu_inverse<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<[[T; M]; M
     }
     let mut inverse = [[T::ZERO; M]; M];
     for column in 0..M {
-        // Solve L U x = P e_column: y = L^-1 P e, then x = U^-1 y.
+        // Solve L U x = P e_column: y = L^-1 P e (zero above the row P sends e_column
+        // to), then x = U^-1 y.
         let mut x = [T::ZERO; M];
-        for i in 0..M {
-            let mut s = if perm[i] == column { T::ONE } else { T::ZERO };
-            for j in 0..i {
+        let first = perm.iter().position(|&p| p == column).unwrap_or(0);
+        x[first] = T::ONE;
+        for i in first + 1..M {
+            let mut s = T::ZERO;
+            for j in first..i {
                 s -= lu[i][j] * x[j];
             }
             x[i] = s;
@@ -234,7 +245,7 @@ pub fn lu_inverse<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<[[T; M]; M
             for j in i + 1..M {
                 s -= lu[i][j] * x[j];
             }
-            x[i] = s / lu[i][i];
+            x[i] = s * reciprocal[i];
         }
         for (row, &v) in inverse.iter_mut().zip(&x) {
             row[column] = v;

@@ -494,6 +494,11 @@ impl Exprs {
         if let Some(&done) = self.expand_memo.get(&e) {
             return Some(done);
         }
+        // Distributing forms at least as many products as the expansion has terms, so an
+        // expression whose terms alone are over the budget is not started.
+        if self.expanded_terms(e) > budget as u64 {
+            return None;
+        }
         let start = self.len();
         // Work done: nodes made, and products formed by distributing (each costs a node
         // lookup, and a sum of many terms costs its sorting).
@@ -526,6 +531,21 @@ impl Exprs {
             }
         }
         Some(self.expand_memo[&e])
+    }
+
+    /// An upper bound on the number of terms of `e` expanded (saturating): a sum has its
+    /// terms' together, a product their product, an expanded power of a sum its power;
+    /// anything else is one term. Costs the graph, not the expansion.
+    fn expanded_terms(&self, e: ExprId) -> u64 {
+        self.fold(&[e], |_, node, terms: &[u64]| match node {
+            Node::Add(_) => terms.iter().fold(0u64, |a, &b| a.saturating_add(b)),
+            Node::Mul(_) => terms.iter().fold(1u64, |a, &b| a.saturating_mul(b)),
+            Node::Pow(_, x) => match self.as_number(*x).and_then(Number::as_integer) {
+                Some(n) if (2..=MAX_EXPANDED_POWER).contains(&n) => terms[0].saturating_pow(n as u32),
+                _ => 1,
+            },
+            _ => 1,
+        })[0]
     }
 
     /// The expanded product of already expanded factors, or `None` if forming it takes
