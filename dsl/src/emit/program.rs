@@ -1,5 +1,6 @@
-//! A straight-line [`Program`] as Rust statements: one `let` per instruction, operands
-//! written through a [`Scope`] that says what each symbol is called in the function.
+//! A straight-line [`Program`] as Rust statements: one `let` per instruction (in blocks
+//! for a long program, see [`chunked`]), operands written through a [`Scope`] that says
+//! what each symbol is called in the function.
 
 use super::names;
 use crate::sym::{Exprs, Func, Number, Op, Operand, Program, SymbolId};
@@ -151,6 +152,8 @@ pub fn statements(
     }
     let pairs: HashMap<usize, (usize, usize)> =
         trig.values().filter_map(|&[s, c]| Some((s?, c?))).flat_map(|(s, c)| [(s, (s, c)), (c, (s, c))]).collect();
+    // Each statement, with the temporaries it defines.
+    let mut statements: Vec<(TokenStream, Vec<proc_macro2::Ident>)> = Vec::new();
     let mut out = TokenStream::new();
     for (i, op) in program.instructions.iter().enumerate() {
         if !emit[i] {
@@ -170,6 +173,7 @@ pub fn statements(
             }
             let (ts, tc, a) = (names::temp(s as u32), names::temp(c as u32), o(a));
             out.extend(quote!(let (#ts, #tc): (T, T) = ::liectl_runtime::math::sin_cos(#a);));
+            statements.push((std::mem::take(&mut out), vec![ts, tc]));
             continue;
         }
         let value = match *op {
@@ -212,6 +216,28 @@ pub fn statements(
             out.extend(quote!(#[comment = #text]));
         }
         out.extend(quote!(let #t: T = #value;));
+        statements.push((std::mem::take(&mut out), vec![t]));
+    }
+    chunked(statements)
+}
+
+/// How many statements one block may hold before the statements are grouped.
+const CHUNK: usize = 64;
+
+/// The statements in order. Beyond a few thousand, every `let` of one long sequence is
+/// a scope nested in the previous, and rustc's debug info (LLVM's DWARF writer recurses
+/// once per scope) overflows its stack: so the statements go in blocks of [`CHUNK`], each
+/// binding its temporaries to the enclosing scope by one tuple `let`, and the nesting
+/// stays [`CHUNK`] plus the number of blocks. The values and their order are the same.
+fn chunked(statements: Vec<(TokenStream, Vec<proc_macro2::Ident>)>) -> TokenStream {
+    if statements.len() <= 16 * CHUNK {
+        return statements.into_iter().map(|(s, _)| s).collect();
+    }
+    let mut out = TokenStream::new();
+    for chunk in statements.chunks(CHUNK) {
+        let body: TokenStream = chunk.iter().map(|(s, _)| s.clone()).collect();
+        let defined: Vec<&proc_macro2::Ident> = chunk.iter().flat_map(|(_, d)| d).collect();
+        out.extend(quote!(let (#(#defined),*) = { #body (#(#defined),*) };));
     }
     out
 }
