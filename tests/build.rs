@@ -2,7 +2,7 @@
 //! compile it (`include!`) with nothing but `liectl-runtime` and compare it with `model!`;
 //! and the same for the two-link arm with every `param` made a `const`, whose laws are
 //! derived with the constants kept as symbols (`liectl_dsl::compile`), with that model's
-//! text beside it.
+//! text beside it; and the four- and six-link chains of `chain.rs`.
 
 use liectl_dsl::emit::Float;
 use liectl_dsl::source::SourceFile;
@@ -18,7 +18,17 @@ fn out_dir() -> std::path::PathBuf {
     std::path::PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"))
 }
 
+#[path = "chain.rs"]
+mod chain;
+
 fn main() {
+    // The four-link chain's laws, for the tests (against the interpreter), and the
+    // six-link chain's, for the benchmark.
+    println!("cargo::rerun-if-changed=chain.rs");
+    for n in [4, 6] {
+        let name = format!("chain{n}");
+        emit(&format!("{name}.lie"), chain::model(n, chain::Form::Explicit, &name), &format!("{name}_emitted.rs"));
+    }
     let paper = "../examples/flexible_joint.lie";
     let arm = "../examples/two_link_flexible_arm.lie";
     println!("cargo::rerun-if-changed={paper}");

@@ -58,8 +58,13 @@ impl std::fmt::Display for NoClosedForm {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let limit = crate::sym::cost::EXPAND_LIMIT;
         match self {
-            NoClosedForm::Size(m) => write!(f, "not tried: the decoupling matrix is {m}x{m}, closed forms are tried up to 3x3; the runtime inverts it (LU)"),
-            NoClosedForm::TooLarge { nodes } => write!(f, "not tried: its determinant has {nodes} nodes as a tree, over the budget of {limit}"),
+            NoClosedForm::Size(m) => write!(
+                f,
+                "not tried: the decoupling matrix is {m}x{m}, closed forms are tried up to 3x3; the runtime inverts it (LU)"
+            ),
+            NoClosedForm::TooLarge { nodes } => {
+                write!(f, "not tried: its determinant has {nodes} nodes as a tree, over the budget of {limit}")
+            }
             NoClosedForm::NoIdentity => write!(f, "none found: A^-1 does not simplify"),
         }
     }

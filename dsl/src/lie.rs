@@ -10,8 +10,8 @@
 
 use crate::diag::{Diagnostic, Diagnostics};
 use crate::model::Model;
-use crate::sym::cost::{Context, EXPAND_BUDGET, EXPAND_LIMIT, FACTOR_LIMIT};
 use crate::phases::Phases;
+use crate::sym::cost::{Context, EXPAND_BUDGET, EXPAND_LIMIT, FACTOR_LIMIT};
 use crate::sym::{ExprId, Exprs, Node, Program, SymbolId};
 use std::time::Instant;
 

@@ -72,7 +72,11 @@ pub struct PhaseEntry {
 
 /// The phases as the report lists them.
 pub fn phases(phases: &liectl_dsl::phases::Phases) -> Vec<PhaseEntry> {
-    phases.0.iter().map(|p| PhaseEntry { phase: p.name.to_string(), milliseconds: p.seconds * 1e3, nodes: p.nodes }).collect()
+    phases
+        .0
+        .iter()
+        .map(|p| PhaseEntry { phase: p.name.to_string(), milliseconds: p.seconds * 1e3, nodes: p.nodes })
+        .collect()
 }
 
 /// A shared subexpression: `let name = value`.

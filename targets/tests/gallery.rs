@@ -69,3 +69,8 @@ fn magnetic_levitation() {
 fn the_seed_paper_arm_from_its_lagrangian() {
     tracks("flexible_joint_el.lie", "flexible_joint_el.toml", std::f64::consts::FRAC_PI_2, &["fl"]);
 }
+
+#[test]
+fn the_three_link_arm_with_elastic_joints() {
+    tracks("three_link_flexible_arm.lie", "three_link.toml", 0.5, &["fl", "ifl", "sta"]);
+}

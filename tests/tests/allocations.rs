@@ -6,6 +6,7 @@ use liectl_runtime::Controller;
 use liectl_tests::flexible_joint as fj;
 use liectl_tests::flexible_joint_pendulum as pendulum;
 use liectl_tests::three_inputs as three;
+use liectl_tests::three_link_flexible_arm as three_link;
 use liectl_tests::two_link_flexible_arm as arm;
 use liectl_tests::two_masses as masses;
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -121,6 +122,9 @@ fn no_mimo_step_allocates() {
     let p = three::Params::<f64>::default();
     assert_eq!(run_mimo(three::Fl::new(p)), 0, "three inputs fl");
     assert_eq!(run_mimo(three::Ifl::new(p)), 0, "three inputs ifl");
+    let p = three_link::Params::<f64>::default();
+    assert_eq!(run_mimo(three_link::Fl::new(p)), 0, "three-link fl");
+    assert_eq!(run_mimo(three_link::Sta::new(p)), 0, "three-link sta");
 }
 
 #[test]

@@ -5,56 +5,13 @@
 
 mod common;
 
-use common::{Rng, close, compiled};
+use common::{Rng, compare, compiled};
 use liectl_runtime::{Controller, Status};
 use liectl_targets::interpret::Interpreted;
 use liectl_tests::four_channels as four;
 use liectl_tests::three_inputs as three;
 use liectl_tests::two_link_flexible_arm as arm;
 use liectl_tests::two_masses as masses;
-
-/// Runs `generated` and the interpreted block `name` side by side over `steps` random
-/// states and references (from `sample`), checking every input, the flags, the condition
-/// estimate and each output's telemetry to 1e-12 relative. Returns how many steps were
-/// not flagged.
-fn compare<C, const N: usize, const M: usize, const R: usize>(
-    compiled: &liectl_dsl::Compiled,
-    name: &str,
-    mut generated: C,
-    telemetries: impl Fn(&C) -> [liectl_runtime::Telemetry<f64>; M],
-    rcond: impl Fn(&C) -> f64,
-    sample: &mut dyn FnMut() -> ([f64; N], [f64; R]),
-    steps: usize,
-) -> usize
-where
-    C: Controller<f64, N, M, R>,
-{
-    let mut interpreted = Interpreted::new(compiled, name).unwrap();
-    let mut clean = 0;
-    for step in 0..steps {
-        let (x, r) = sample();
-        let mut u = [0.0; M];
-        let status = interpreted.step(&x, &r, 1e-3, &mut u);
-        let v = generated.step(&x, &r, 1e-3);
-        assert_eq!(status, generated.status(), "{name} step {step}");
-        for i in 0..M {
-            assert!(close(u[i], v[i], 1e-12), "{name} step {step}: u{i} interpreter {} generated {}", u[i], v[i]);
-        }
-        assert!(close(interpreted.rcond(), rcond(&generated), 1e-12), "{name} step {step}: rcond");
-        for (i, (a, b)) in interpreted.telemetries().iter().zip(telemetries(&generated)).enumerate() {
-            for (what, p, q) in [
-                ("unsaturated", a.unsaturated, b.unsaturated),
-                ("sigma", a.sigma, b.sigma),
-                ("integral", a.integral, b.integral),
-                ("twisting", a.twisting, b.twisting),
-            ] {
-                assert!(close(p, q, 1e-12), "{name} step {step}: output {i} {what} {p} vs {q}");
-            }
-        }
-        clean += usize::from(status.is_empty() || status == Status::SATURATED);
-    }
-    clean
-}
 
 /// A state of the arm within its declared box, and a reference near the state's own
 /// outputs (so that the law's inputs stay in a realistic range and only some saturate).
