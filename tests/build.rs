@@ -18,6 +18,8 @@ fn out_dir() -> std::path::PathBuf {
     std::path::PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"))
 }
 
+// The generator, of which the build uses only the models.
+#[allow(dead_code)]
 #[path = "chain.rs"]
 mod chain;
 

@@ -19,6 +19,7 @@ const FACTS: &[(&str, &[usize], usize, usize)] = &[
     ("maglev.lie", &[3], 0, 1),
     ("spong_flexible_joint.lie", &[4], 0, 0),
     ("spong_flexible_joint_el.lie", &[4], 0, 0),
+    ("three_link_flexible_arm.lie", &[4, 4, 4], 0, 0),
     ("two_link_flexible_arm.lie", &[4, 4], 0, 0),
     ("two_link_flexible_arm_el.lie", &[4, 4], 0, 0),
 ];

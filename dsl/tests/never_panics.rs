@@ -135,5 +135,6 @@ fn deep_nesting_and_long_chains() {
     let compiled = liectl_dsl::compile(&file, &Options::default()).expect("a model 10,000 levels deep is accepted");
     assert_eq!(compiled.analyzed.analysis.relative_degree, [2]);
     let code = liectl_dsl::emit::file(&compiled, "deep.lie", None).expect("valid Rust");
-    assert!(code.len() < 4_000_000, "{} bytes", code.len());
+    // Linear in the depth: each level is a few statements and its formulas once.
+    assert!(code.len() < 10_000_000, "{} bytes", code.len());
 }

@@ -167,3 +167,54 @@ fn two_link_closed_form_inverse(bencher: divan::Bencher) {
         (liectl_runtime::decoupling::apply(black_box(&b), black_box(&[1500.0, -900.0])), rcond)
     });
 }
+
+// The benchmark family's laws (tests/chain.rs): the three-link arm of `examples/` through
+// `model!`, the four- and six-link chains as `liectl emit` writes them.
+#[allow(dead_code)]
+mod chain4 {
+    include!(concat!(env!("OUT_DIR"), "/chain4_emitted.rs"));
+}
+#[allow(dead_code)]
+mod chain6 {
+    include!(concat!(env!("OUT_DIR"), "/chain6_emitted.rs"));
+}
+
+/// The state the CasADi comparison times too (`docs/comparison.md`): link i at
+/// q_i = 0.3 - 0.1 i with rate 0.2, its rotor 0.01 ahead and turning at -0.1; r = 0.
+fn chain_state<const N: usize>() -> [f64; N] {
+    std::array::from_fn(|k| {
+        let (block, i, rate) = (k / (N / 2), (k % (N / 2)) / 2, k % 2 == 1);
+        match (block, rate) {
+            (0, false) => 0.3 - 0.1 * i as f64,
+            (0, true) => 0.2,
+            (_, false) => 0.3 - 0.1 * i as f64 + 0.01,
+            (_, true) => -0.1,
+        }
+    })
+}
+
+fn bench_chain<C: Controller<f64, N, M, R>, const N: usize, const M: usize, const R: usize>(
+    bencher: divan::Bencher,
+    mut c: C,
+) {
+    let (x, r) = (chain_state::<N>(), [0.0; R]);
+    bencher.bench_local(|| c.step(black_box(&x), black_box(&r), black_box(1e-3)));
+}
+
+#[divan::bench]
+fn chain3_fl(bencher: divan::Bencher) {
+    use liectl_tests::three_link_flexible_arm as arm;
+    bench_chain(bencher, arm::Fl::new(arm::Params::default()));
+}
+
+#[divan::bench]
+fn chain4_fl(bencher: divan::Bencher) {
+    use chain4::chain4 as arm;
+    bench_chain(bencher, arm::Fl::new(arm::Params::default()));
+}
+
+#[divan::bench]
+fn chain6_fl(bencher: divan::Bencher) {
+    use chain6::chain6 as arm;
+    bench_chain(bencher, arm::Fl::new(arm::Params::default()));
+}

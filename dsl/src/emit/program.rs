@@ -152,8 +152,9 @@ pub fn statements(
     }
     let pairs: HashMap<usize, (usize, usize)> =
         trig.values().filter_map(|&[s, c]| Some((s?, c?))).flat_map(|(s, c)| [(s, (s, c)), (c, (s, c))]).collect();
-    // Each statement, with the temporaries it defines.
-    let mut statements: Vec<(TokenStream, Vec<proc_macro2::Ident>)> = Vec::new();
+    // Each statement, at the instruction it is emitted for, with the temporaries it
+    // defines (and their instructions).
+    let mut statements: Vec<Statement> = Vec::new();
     let mut out = TokenStream::new();
     for (i, op) in program.instructions.iter().enumerate() {
         if !emit[i] {
@@ -173,7 +174,7 @@ pub fn statements(
             }
             let (ts, tc, a) = (names::temp(s as u32), names::temp(c as u32), o(a));
             out.extend(quote!(let (#ts, #tc): (T, T) = ::liectl_runtime::math::sin_cos(#a);));
-            statements.push((std::mem::take(&mut out), vec![ts, tc]));
+            statements.push(Statement { at: i, tokens: std::mem::take(&mut out), defines: vec![(s, ts), (c, tc)] });
             continue;
         }
         let value = match *op {
@@ -216,9 +217,17 @@ pub fn statements(
             out.extend(quote!(#[comment = #text]));
         }
         out.extend(quote!(let #t: T = #value;));
-        statements.push((std::mem::take(&mut out), vec![t]));
+        statements.push(Statement { at: i, tokens: std::mem::take(&mut out), defines: vec![(i, t)] });
     }
-    chunked(statements)
+    chunked(program, emit, statements)
+}
+
+/// One statement of [`statements`]: emitted for instruction `at`, defining the
+/// temporaries of `defines` (instruction, name).
+struct Statement {
+    at: usize,
+    tokens: TokenStream,
+    defines: Vec<(usize, proc_macro2::Ident)>,
 }
 
 /// How many statements one block may hold before the statements are grouped.
@@ -227,17 +236,45 @@ const CHUNK: usize = 64;
 /// The statements in order. Beyond a few thousand, every `let` of one long sequence is
 /// a scope nested in the previous, and rustc's debug info (LLVM's DWARF writer recurses
 /// once per scope) overflows its stack: so the statements go in blocks of [`CHUNK`], each
-/// binding its temporaries to the enclosing scope by one tuple `let`, and the nesting
-/// stays [`CHUNK`] plus the number of blocks. The values and their order are the same.
-fn chunked(statements: Vec<(TokenStream, Vec<proc_macro2::Ident>)>) -> TokenStream {
+/// binding to the enclosing scope, by one tuple `let`, the temporaries read after it (by
+/// a later instruction, one not emitted here, or as an output), and the nesting stays
+/// [`CHUNK`] plus the number of blocks. The values and their order are the same.
+fn chunked(program: &Program, emit: &[bool], statements: Vec<Statement>) -> TokenStream {
     if statements.len() <= 16 * CHUNK {
-        return statements.into_iter().map(|(s, _)| s).collect();
+        return statements.into_iter().map(|s| s.tokens).collect();
+    }
+    // Per temporary: the last instruction emitted here that reads it, and whether anything
+    // else does (an instruction emitted elsewhere, or the caller, through an output).
+    let n = program.instructions.len();
+    let mut last_read = vec![0usize; n];
+    let mut read_elsewhere = vec![false; n];
+    for (i, op) in program.instructions.iter().enumerate() {
+        for o in op.operands() {
+            if let Operand::Temp(t) = o {
+                if emit[i] {
+                    last_read[t as usize] = last_read[t as usize].max(i);
+                } else {
+                    read_elsewhere[t as usize] = true;
+                }
+            }
+        }
+    }
+    for o in &program.outputs {
+        if let Operand::Temp(t) = *o {
+            read_elsewhere[t as usize] = true;
+        }
     }
     let mut out = TokenStream::new();
     for chunk in statements.chunks(CHUNK) {
-        let body: TokenStream = chunk.iter().map(|(s, _)| s.clone()).collect();
-        let defined: Vec<&proc_macro2::Ident> = chunk.iter().flat_map(|(_, d)| d).collect();
-        out.extend(quote!(let (#(#defined),*) = { #body (#(#defined),*) };));
+        let end = chunk.iter().map(|s| s.at).max().unwrap_or(0);
+        let body: TokenStream = chunk.iter().map(|s| s.tokens.clone()).collect();
+        let live: Vec<&proc_macro2::Ident> = chunk
+            .iter()
+            .flat_map(|s| &s.defines)
+            .filter(|&&(i, _)| read_elsewhere[i] || last_read[i] > end)
+            .map(|(_, t)| t)
+            .collect();
+        out.extend(quote!(let (#(#live),*) = { #body (#(#live),*) };));
     }
     out
 }

@@ -43,32 +43,60 @@ pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId]) -> (Prog
         must[t] = true;
     }
     let fixed = program.invariant_instructions(|s| !varying.contains(&s));
-    // expr[i]: instruction i's value over the atoms; atom[i]: its stand-in, if it is one.
-    let mut expr: Vec<ExprId> = Vec::with_capacity(n);
+    // value[i]: instruction i's value over the atoms (a single-use sum or product kept
+    // as its list of terms or factors until its reader takes it, so that a chain of k
+    // additions costs k, not k^2: each made node would copy the ones before); atom[i]:
+    // its stand-in, if it is one.
+    let mut value: Vec<Value> = Vec::with_capacity(n);
     let mut atom: Vec<Option<SymbolId>> = Vec::with_capacity(n);
     let mut atoms: Vec<(usize, SymbolId)> = Vec::new();
     for (i, op) in program.instructions.iter().enumerate() {
-        let value = |o: Operand, ex: &mut Exprs| match o {
-            Operand::Const(c) => ex.num(c),
-            Operand::Symbol(s) => ex.sym(s),
+        let mut operand = |o: Operand, ex: &mut Exprs| match o {
+            Operand::Const(c) => Value::Expr(ex.num(c)),
+            Operand::Symbol(s) => Value::Expr(ex.sym(s)),
             Operand::Temp(t) => match atom[t as usize] {
-                Some(a) => ex.sym(a),
-                None => expr[t as usize],
+                Some(a) => Value::Expr(ex.sym(a)),
+                None => std::mem::replace(&mut value[t as usize], Value::Taken).shared(ex, &mut value[t as usize]),
             },
         };
         // The operands' values in order, a before b, as the match arms took them.
-        let v: Vec<ExprId> = op.operands().into_iter().map(|o| value(o, &mut ex)).collect();
+        let mut v: Vec<Value> = op.operands().into_iter().map(|o| operand(o, &mut ex)).collect();
+        let mut take = |k: usize| std::mem::replace(&mut v[k], Value::Taken);
         let e = match *op {
-            Op::Add(..) => ex.add2(v[0], v[1]),
-            Op::Sub(..) => ex.sub(v[0], v[1]),
-            Op::Mul(..) => ex.mul2(v[0], v[1]),
-            Op::Div(..) => ex.div(v[0], v[1]),
-            Op::Neg(_) => ex.neg(v[0]),
-            Op::Sqrt(_) => ex.sqrt(v[0]),
-            Op::Powf(..) => ex.pow(v[0], v[1]),
-            Op::Call(f, _) => ex.call(f, v[0]),
+            Op::Add(..) => Value::Sum([take(0).terms(&mut ex), take(1).terms(&mut ex)].concat()),
+            Op::Sub(..) => {
+                let mut terms = take(0).terms(&mut ex);
+                terms.extend(take(1).terms(&mut ex).into_iter().map(|t| ex.neg(t)));
+                Value::Sum(terms)
+            }
+            Op::Mul(..) => product([take(0).factors(&mut ex), take(1).factors(&mut ex)].concat(), &mut ex),
+            Op::Div(..) => {
+                let mut factors = take(0).factors(&mut ex);
+                let d = take(1).expr(&mut ex);
+                let m = ex.num(super::Number::MINUS_ONE);
+                factors.push(ex.pow(d, m));
+                product(factors, &mut ex)
+            }
+            Op::Neg(_) => match take(0) {
+                Value::Sum(terms) => Value::Sum(terms.into_iter().map(|t| ex.neg(t)).collect()),
+                other => {
+                    let m = ex.num(super::Number::MINUS_ONE);
+                    product([vec![m], other.factors(&mut ex)].concat(), &mut ex)
+                }
+            },
+            Op::Sqrt(_) => {
+                let a = take(0).expr(&mut ex);
+                Value::Expr(ex.sqrt(a))
+            }
+            Op::Powf(..) => {
+                let (a, b) = (take(0).expr(&mut ex), take(1).expr(&mut ex));
+                Value::Expr(ex.pow(a, b))
+            }
+            Op::Call(f, _) => {
+                let a = take(0).expr(&mut ex);
+                Value::Expr(ex.call(f, a))
+            }
         };
-        expr.push(e);
         // A value read twice is an atom, and so is an output.
         // Parameter-only values read twice stay expressions: the builder groups them
         // again, and they are computed once either way.
@@ -76,13 +104,17 @@ pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId]) -> (Prog
             let s = ex.symbol(&format!("$atom{i}"));
             atom.push(Some(s));
             atoms.push((i, s));
+            value.push(Value::Expr(e.expr(&mut ex)));
         } else {
             atom.push(None);
+            // Read more than once (a parameter-only value): made now, and shared.
+            value.push(if uses[i] > 1 { Value::Expr(e.expr(&mut ex)) } else { e });
         }
     }
+    let expr: Vec<ExprId> = atoms.iter().map(|&(i, _)| value[i].clone().expr(&mut ex)).collect();
     // Each atom's region, factored, and lowered with the atoms before it bound to theirs.
     let mut memo = rustc_hash::FxHashMap::default();
-    let defs: Vec<ExprId> = atoms.iter().map(|&(i, _)| ex.factor_shared(expr[i], &mut memo)).collect();
+    let defs: Vec<ExprId> = expr.iter().map(|&e| ex.factor_shared(e, &mut memo)).collect();
     let stand_ins: Vec<ExprId> = atoms.iter().map(|&(_, s)| ex.sym(s)).collect();
     let mut all_varying = varying.to_vec();
     all_varying.extend(atoms.iter().filter(|&&(i, _)| !fixed[i]).map(|&(_, s)| s));
@@ -102,4 +134,62 @@ pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId]) -> (Prog
         })
         .collect();
     (b.finish(outputs), map)
+}
+
+/// A product pending as its factors, or made now where making it distributes a number over
+/// a single sum (`2*(a + b)` is `2*a + 2*b`): the instruction-by-instruction reading made
+/// every intermediate value, so its later factors multiply the distributed sum.
+fn product(factors: Vec<ExprId>, ex: &mut Exprs) -> Value {
+    let mut others = factors.iter().filter(|&&f| ex.as_number(f).is_none());
+    let distributes = factors.len() > 1
+        && matches!((others.next(), others.next()), (Some(&f), None) if matches!(ex.node(f), super::Node::Add(_)));
+    if distributes { Value::Expr(ex.mul(&factors)) } else { Value::Product(factors) }
+}
+
+/// An instruction's value while the program is read back: a node, or a sum or product
+/// not yet made (its one reader extends or makes it).
+#[derive(Clone, Debug)]
+enum Value {
+    Expr(ExprId),
+    Sum(Vec<ExprId>),
+    Product(Vec<ExprId>),
+    /// Moved to its reader.
+    Taken,
+}
+
+impl Value {
+    /// The node (made now if pending).
+    fn expr(self, ex: &mut Exprs) -> ExprId {
+        match self {
+            Value::Expr(e) => e,
+            Value::Sum(terms) => ex.add(&terms),
+            Value::Product(factors) => ex.mul(&factors),
+            Value::Taken => unreachable!("a single-use value is read once"),
+        }
+    }
+
+    /// As terms of a sum.
+    fn terms(self, ex: &mut Exprs) -> Vec<ExprId> {
+        match self {
+            Value::Sum(terms) => terms,
+            other => vec![other.expr(ex)],
+        }
+    }
+
+    /// As factors of a product.
+    fn factors(self, ex: &mut Exprs) -> Vec<ExprId> {
+        match self {
+            Value::Product(factors) => factors,
+            other => vec![other.expr(ex)],
+        }
+    }
+
+    /// This value for a reader: a node stays in `slot` too (it may be read again), a
+    /// pending list moves to the one reader.
+    fn shared(self, _ex: &mut Exprs, slot: &mut Value) -> Value {
+        if let Value::Expr(e) = self {
+            *slot = Value::Expr(e);
+        }
+        self
+    }
 }
