@@ -364,7 +364,9 @@ impl Checker<'_> {
                 return None;
             }
         }
-        // b_i = Q_i + dL/dq_i - sum_j dp_i/dq_j q_j'
+        // b_i = Q_i + dL/dq_i - sum_j dp_i/dq_j q_j', expanded or as formed, whichever a
+        // step computes with fewer operations.
+        let varying: Vec<SymbolId> = q.iter().chain(&rates).copied().collect();
         let rhs: Vec<ExprId> = (0..n)
             .map(|i| {
                 let mut terms = vec![forces[i], ex.diff(l, q[i])];
@@ -375,10 +377,11 @@ impl Checker<'_> {
                     terms.push(ex.neg(term));
                 }
                 let b = ex.add(&terms);
-                ex.expand_bounded(b)
+                let expanded = ex.expand_bounded(b);
+                crate::sym::cost::cheaper(ex, expanded, b, &varying)
             })
             .collect();
-        let solution = match solve::solve(ex, &mass, &rhs) {
+        let solution = match solve::solve(ex, &mass, &rhs, &varying) {
             Ok(solution) => solution,
             // error: the mass matrix is singular
             Err(_) => {

@@ -18,7 +18,7 @@
 //! own M_ii, as the equations written by hand would.
 
 use crate::model::MassBlock as Block;
-use crate::sym::{ExprId, Exprs, Node, Number};
+use crate::sym::{ExprId, Exprs, Node, Number, SymbolId};
 use std::collections::HashMap;
 
 /// The most coordinates a block may have: the minors' rows and columns are bit sets of a
@@ -34,7 +34,12 @@ pub(super) struct Solution {
 }
 
 /// The accelerations of M q'' = b, or `Err(det M)` with det M identically zero.
-pub(super) fn solve(ex: &mut Exprs, mass: &[Vec<ExprId>], rhs: &[ExprId]) -> Result<Solution, ExprId> {
+pub(super) fn solve(
+    ex: &mut Exprs,
+    mass: &[Vec<ExprId>],
+    rhs: &[ExprId],
+    varying: &[SymbolId],
+) -> Result<Solution, ExprId> {
     let zero = ex.zero();
     let mut accelerations = vec![zero; mass.len()];
     let mut blocks = Vec::new();
@@ -43,7 +48,8 @@ pub(super) fn solve(ex: &mut Exprs, mass: &[Vec<ExprId>], rhs: &[ExprId]) -> Res
     for coordinates in blocks_of(ex, mass) {
         let sub: Vec<Vec<ExprId>> =
             coordinates.iter().map(|&i| coordinates.iter().map(|&j| mass[i][j]).collect()).collect();
-        let (expanded, adjugate) = adjugate(ex, &sub);
+        let (formed, adjugate) = adjugate(ex, &sub, Some(varying));
+        let expanded = ex.expand_bounded(formed);
         expanded_dets.push(expanded);
         let determinant = divisor(ex, &sub, &adjugate, expanded);
         if ex.is_zero(expanded) {
@@ -124,12 +130,20 @@ fn divided(ex: &mut Exprs, adjugate: &[Vec<ExprId>], b: &[ExprId], determinant: 
         .collect()
 }
 
-/// det M and adj(M), the transposed matrix of cofactors (M adj(M) = det(M) I), expanded.
-pub(super) fn adjugate(ex: &mut Exprs, m: &[Vec<ExprId>]) -> (ExprId, Vec<Vec<ExprId>>) {
+/// det M and adj(M), the transposed matrix of cofactors (M adj(M) = det(M) I): each minor
+/// expanded, or with `varying` (the symbols a step sees change) expanded or as formed by
+/// Laplace expansion, whichever a step computes with fewer operations (a 3x3 minor of an
+/// arm's M expanded is a sum of a hundred products of cosines; as formed, a few products
+/// of M's entries, which the step has).
+pub(super) fn adjugate(
+    ex: &mut Exprs,
+    m: &[Vec<ExprId>],
+    varying: Option<&[SymbolId]>,
+) -> (ExprId, Vec<Vec<ExprId>>) {
     let n = m.len();
     assert!(n <= MAX_COORDINATES, "a block of {n} coordinates");
     let all = (1u64 << n) - 1;
-    let mut minors = Minors { m, memo: HashMap::new() };
+    let mut minors = Minors { m, memo: HashMap::new(), varying };
     let determinant = minors.of(ex, all, all);
     let mut adj = vec![vec![ex.zero(); n]; n];
     for i in 0..n {
@@ -146,6 +160,7 @@ pub(super) fn adjugate(ex: &mut Exprs, m: &[Vec<ExprId>]) -> (ExprId, Vec<Vec<Ex
 struct Minors<'m> {
     m: &'m [Vec<ExprId>],
     memo: HashMap<(u64, u64), ExprId>,
+    varying: Option<&'m [SymbolId]>,
 }
 
 impl Minors<'_> {
@@ -172,7 +187,11 @@ impl Minors<'_> {
             sign_negative = !sign_negative;
         }
         let sum = ex.add(&terms);
-        let d = ex.expand_bounded(sum);
+        let expanded = ex.expand_bounded(sum);
+        let d = match self.varying {
+            Some(varying) => crate::sym::cost::cheaper(ex, expanded, sum, varying),
+            None => expanded,
+        };
         self.memo.insert((rows, cols), d);
         d
     }
@@ -190,7 +209,7 @@ mod tests {
     /// M adj(M) = det(M) I, expanded to the same nodes.
     fn check_adjugate(ex: &mut Exprs, m: &[Vec<ExprId>]) {
         let n = m.len();
-        let (det, adj) = adjugate(ex, m);
+        let (det, adj) = adjugate(ex, m, None);
         let zero = ex.zero();
         for i in 0..n {
             for k in 0..n {
@@ -217,7 +236,7 @@ mod tests {
         let mut ex = Exprs::new();
         for (n, terms) in [(2, 2), (3, 6), (4, 24)] {
             let m = symbolic(&mut ex, n);
-            let (det, _) = adjugate(&mut ex, &m);
+            let (det, _) = adjugate(&mut ex, &m, None);
             assert_eq!(ex.node(det).children().len(), terms, "{n}x{n}: {}", ex.print(det));
         }
     }
