@@ -274,7 +274,11 @@ fn chunked(program: &Program, emit: &[bool], statements: Vec<Statement>) -> Toke
             .filter(|&&(i, _)| read_elsewhere[i] || last_read[i] > end)
             .map(|(_, t)| t)
             .collect();
-        out.extend(quote!(let (#(#live),*) = { #body (#(#live),*) };));
+        out.extend(match live.as_slice() {
+            [] => quote!({ #body }),
+            [one] => quote!(let #one = { #body #one };),
+            _ => quote!(let (#(#live),*) = { #body (#(#live),*) };),
+        });
     }
     out
 }

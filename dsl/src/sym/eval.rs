@@ -1,5 +1,5 @@
 //! Direct `f64` evaluation of expressions (for checks; hot loops use a compiled
-//! [`Program`](super::cse::Program)).
+//! [`Program`](super::Program)).
 
 use super::expr::{ExprId, Exprs, Node, SymbolId};
 

@@ -25,7 +25,7 @@
 //! instructions whose operands are all computed before them, so nothing is reordered
 //! within an expression.
 
-use super::cse::{Op, Operand, Program};
+use super::program::{Op, Operand, Program};
 use super::expr::{Func, SymbolId};
 use super::number::Number;
 

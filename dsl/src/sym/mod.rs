@@ -14,11 +14,13 @@ mod factor;
 mod interp;
 mod number;
 mod print;
+mod program;
 mod refactor;
 mod simplify;
 mod subst;
 
-pub use cse::{Builder, Op, Operand, OperationCounts, Program};
+pub use cse::{Builder, Lowered};
+pub use program::{Op, Operand, OperationCounts, Program};
 pub use expr::{ExprId, Exprs, Func, Node, SymbolId};
 pub use interp::Tape;
 pub use number::Number;

@@ -10,7 +10,8 @@
 //! what the regions now have in common (the `a + b + c` above). The caller keeps the result
 //! only if it has fewer operations.
 
-use super::cse::{Builder, Op, Operand, Program};
+use super::cse::Builder;
+use super::program::{Op, Operand, Program};
 use super::expr::{ExprId, Exprs, SymbolId};
 
 /// `program` refactored (see the module doc), and where each of its values is in the

@@ -271,7 +271,7 @@ mod tests {
             mass[i][j] = zero;
         }
         let b: Vec<ExprId> = (0..4).map(|i| ex.var(&format!("b{i}"))).collect();
-        let s = solve(&mut ex, &mass, &b).unwrap_or_else(|_| panic!("regular"));
+        let s = solve(&mut ex, &mass, &b, &[]).unwrap_or_else(|_| panic!("regular"));
         assert_eq!(s.blocks.len(), 2);
         let minus_one = ex.num(Number::MINUS_ONE);
         for block in &s.blocks {
@@ -287,6 +287,6 @@ mod tests {
             }
         }
         let singular = vec![vec![m[0][0], m[0][0]], vec![m[0][0], m[0][0]]];
-        assert!(solve(&mut ex, &singular, &b[..2]).is_err());
+        assert!(solve(&mut ex, &singular, &b[..2], &[]).is_err());
     }
 }
