@@ -296,7 +296,7 @@ fn without(set: &[usize], x: usize) -> Vec<usize> {
 }
 
 fn signed(parity: usize, term: &str) -> String {
-    if parity % 2 == 0 { term.to_string() } else { format!("-{term}") }
+    if parity.is_multiple_of(2) { term.to_string() } else { format!("-{term}") }
 }
 
 fn join_signed(terms: &[String]) -> String {

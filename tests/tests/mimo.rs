@@ -6,7 +6,7 @@
 mod common;
 
 use common::{Rng, compare, compiled};
-use liectl_runtime::{Controller, Status};
+use liectl_runtime::Status;
 use liectl_targets::interpret::Interpreted;
 use liectl_tests::four_channels as four;
 use liectl_tests::three_inputs as three;

@@ -50,7 +50,14 @@ pub struct Lowered {
     /// (node, lowered with its sign dropped) -> operand.
     memo: HashMap<(ExprId, bool), Operand>,
     /// While a [`Builder::trial`] runs: the keys it added, to take back.
-    undo: Option<(Vec<Op>, Vec<(ExprId, bool)>)>,
+    undo: Option<Undo>,
+}
+
+/// The operations and memo keys a trial added.
+#[derive(Clone, Debug, Default)]
+struct Undo {
+    ops: Vec<Op>,
+    memo: Vec<(ExprId, bool)>,
 }
 
 impl Lowered {
@@ -133,15 +140,15 @@ impl<'a> Builder<'a> {
     /// operations). The builder is left as it was.
     pub fn trial(&mut self, e: ExprId) -> (usize, usize) {
         let start = self.state.program.instructions.len();
-        self.state.undo = Some((Vec::new(), Vec::new()));
+        self.state.undo = Some(Undo::default());
         self.lower(e);
         let added = &self.state.fixed[start..];
         let cost = (added.iter().filter(|fixed| !**fixed).count(), added.len());
-        let (ops, memo) = self.state.undo.take().unwrap_or_default();
-        for op in ops {
+        let undo = self.state.undo.take().unwrap_or_default();
+        for op in undo.ops {
             self.state.ops.remove(&op);
         }
-        for key in memo {
+        for key in undo.memo {
             self.state.memo.remove(&key);
         }
         self.state.program.instructions.truncate(start);
@@ -162,8 +169,8 @@ impl<'a> Builder<'a> {
 
     fn remember(&mut self, e: ExprId, abs: bool, o: Operand) {
         if self.state.memo.insert((e, abs), o).is_none() {
-            if let Some((_, memo)) = &mut self.state.undo {
-                memo.push((e, abs));
+            if let Some(undo) = &mut self.state.undo {
+                undo.memo.push((e, abs));
             }
         }
     }
@@ -205,8 +212,8 @@ impl Lowering<'_> {
         state.program.instructions.push(op);
         state.fixed.push(fixed);
         state.ops.insert(op, result);
-        if let Some((ops, _)) = &mut state.undo {
-            ops.push(op);
+        if let Some(undo) = &mut state.undo {
+            undo.ops.push(op);
         }
         result
     }
