@@ -30,15 +30,24 @@ pub struct Inverse<T, const M: usize> {
 ///
 /// Up to 3x3, A as it is first (`unscaled`: the common case, no pass to scale). Where
 /// that cannot be trusted (its determinant not a normal number, its norms overflowing),
-/// and always beyond 3x3, A is first scaled by its largest entry's magnitude s, so that
-/// the determinant of a well-conditioned matrix of large or small entries neither
-/// overflows nor underflows (f32 entries of 1e13 would overflow a 3x3 determinant):
-/// A^-1 = (A/s)^-1 / s, and rcond does not change with the scale.
+/// A is first scaled by its largest entry's magnitude s, so that the determinant of a
+/// well-conditioned matrix of large or small entries neither overflows nor underflows
+/// (f32 entries of 1e13 would overflow a 3x3 determinant): A^-1 = (A/s)^-1 / s, and
+/// rcond does not change with the scale. Beyond 3x3 the LU needs no scaling (with
+/// partial pivoting its entries stay of the size of A's; a non-finite pivot or inverse
+/// is `None`), and the condition costs the two norms, O(M^2) after the factorization.
 pub fn invert<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<Inverse<T, M>> {
     if M <= 3 {
         if let Some(inverse) = unscaled(a) {
             return Some(inverse);
         }
+    } else {
+        let inverse = lu_inverse(a)?;
+        if !inverse.iter().flatten().all(|v| v.is_finite()) {
+            return None;
+        }
+        let rcond = T::ONE / (norm1(a) * norm1(&inverse));
+        return Some(Inverse { inverse, rcond: if rcond.is_finite() { rcond } else { T::ZERO } });
     }
     let mut scale = T::ZERO;
     for &v in a.iter().flatten() {
@@ -53,7 +62,7 @@ pub fn invert<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<Inverse<T, M>>
     let inv_scale = T::ONE / scale;
     let mut scaled = *a;
     scaled.iter_mut().flatten().for_each(|v| *v *= inv_scale);
-    let mut inverse = if M <= 3 { closed_form(&scaled)? } else { lu_inverse(&scaled)? };
+    let mut inverse = closed_form(&scaled)?;
     if !inverse.iter().flatten().all(|v| v.is_finite()) {
         return None;
     }

@@ -19,7 +19,6 @@ impl Program {
         let outputs: Vec<Operand> = roots.iter().map(|&r| builder.lower(r)).collect();
         builder.finish(outputs)
     }
-
 }
 
 /// How many levels of an expression one lowering recursion may descend (see

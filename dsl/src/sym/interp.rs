@@ -25,9 +25,9 @@
 //! instructions whose operands are all computed before them, so nothing is reordered
 //! within an expression.
 
-use super::program::{Op, Operand, Program};
 use super::expr::{Func, SymbolId};
 use super::number::Number;
+use super::program::{Op, Operand, Program};
 
 /// A [`Program`] in register form (see the module doc).
 #[derive(Clone, Debug, PartialEq)]

@@ -234,4 +234,3 @@ pub(super) fn key(o: Operand) -> (u8, u64) {
         Operand::Temp(t) => (2, t as u64),
     }
 }
-

@@ -11,8 +11,8 @@
 //! only if it has fewer operations.
 
 use super::cse::Builder;
-use super::program::{Op, Operand, Program};
 use super::expr::{ExprId, Exprs, SymbolId};
+use super::program::{Op, Operand, Program};
 
 /// `program` refactored (see the module doc), and where each of its values is in the
 /// result: `map[i]` for instruction `i` if it is still a value there (one read twice, or

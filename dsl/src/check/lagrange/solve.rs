@@ -135,11 +135,7 @@ fn divided(ex: &mut Exprs, adjugate: &[Vec<ExprId>], b: &[ExprId], determinant: 
 /// Laplace expansion, whichever a step computes with fewer operations (a 3x3 minor of an
 /// arm's M expanded is a sum of a hundred products of cosines; as formed, a few products
 /// of M's entries, which the step has).
-pub(super) fn adjugate(
-    ex: &mut Exprs,
-    m: &[Vec<ExprId>],
-    varying: Option<&[SymbolId]>,
-) -> (ExprId, Vec<Vec<ExprId>>) {
+pub(super) fn adjugate(ex: &mut Exprs, m: &[Vec<ExprId>], varying: Option<&[SymbolId]>) -> (ExprId, Vec<Vec<ExprId>>) {
     let n = m.len();
     assert!(n <= MAX_COORDINATES, "a block of {n} coordinates");
     let all = (1u64 << n) - 1;
