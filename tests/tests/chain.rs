@@ -191,3 +191,25 @@ fn emitted_steps_match_the_interpreter() {
         common::compare(&compiled, "fl", arm4::Fl::new(p), arm4::Fl::telemetries, arm4::Fl::rcond, &mut sample, 500);
     assert!(clean > 250, "chain4 fl: {clean} clean steps of 500");
 }
+
+/// The same law from CasADi (`scripts/casadi/run.sh`: the model transcribed let by let,
+/// its Lie derivatives by `jtimes`, u = A^-1 (v - b) by `ca.solve`): u at the state the
+/// comparison times, q_i = 0.3 - 0.1 i, w_i = 0.2, th_i = q_i + 0.01, v_i = -0.1, r = 0.
+#[test]
+fn the_law_is_casadi_s() {
+    use liectl_runtime::Controller;
+    use liectl_tests::three_link_flexible_arm as arm3;
+    let casadi = [-5.410904519754833, -2.8402879446251124, -0.5447524054475454];
+    let x: [f64; 12] = std::array::from_fn(|k| match (k / 6, k % 2) {
+        (0, 0) => 0.3 - 0.1 * (k / 2) as f64,
+        (0, _) => 0.2,
+        (_, 0) => 0.3 - 0.1 * ((k - 6) / 2) as f64 + 0.01,
+        _ => -0.1,
+    });
+    let mut fl = arm3::Fl::new(arm3::Params::default());
+    let u = fl.step(&x, &[0.0; 15], 1e-3);
+    assert!(fl.status().is_empty(), "{:?}", fl.status());
+    for i in 0..3 {
+        assert!(close(u[i], casadi[i], 1e-12), "u{}: liectl {} CasADi {}", i + 1, u[i], casadi[i]);
+    }
+}

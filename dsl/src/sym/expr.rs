@@ -150,6 +150,8 @@ pub struct Exprs {
     by_name: HashMap<String, SymbolId>,
     pub(crate) diff_memo: HashMap<(ExprId, SymbolId), ExprId>,
     pub(crate) expand_memo: HashMap<ExprId, ExprId>,
+    /// The largest budget each expression's expansion went over.
+    pub(crate) expand_failed: HashMap<ExprId, usize>,
     /// Vector fields directional derivatives have been taken along, by their entries.
     pub(crate) fields: HashMap<Vec<(SymbolId, ExprId)>, u32>,
     pub(crate) directional_memo: HashMap<(ExprId, u32), ExprId>,

@@ -494,9 +494,13 @@ impl Exprs {
         if let Some(&done) = self.expand_memo.get(&e) {
             return Some(done);
         }
+        if self.expand_failed.get(&e).is_some_and(|&failed| budget <= failed) {
+            return None;
+        }
         // Distributing forms at least as many products as the expansion has terms, so an
         // expression whose terms alone are over the budget is not started.
         if self.expanded_terms(e) > budget as u64 {
+            self.note_failed(e, budget);
             return None;
         }
         let start = self.len();
@@ -511,26 +515,38 @@ impl Exprs {
             let room = budget.saturating_sub(self.len() - start + products);
             let node = self.node(id).map_children(|c| self.expand_memo[&c]);
             let result = match node {
-                Node::Num(_) | Node::Pi | Node::Sym(_) => id,
-                Node::Add(terms) => self.add(&terms),
-                Node::Mul(factors) => self.distribute(&factors, room, &mut products)?,
+                Node::Num(_) | Node::Pi | Node::Sym(_) => Some(id),
+                Node::Add(terms) => Some(self.add(&terms)),
+                Node::Mul(factors) => self.distribute(&factors, room, &mut products),
                 Node::Pow(base, exponent) => {
                     match (self.node(base), self.as_number(exponent).and_then(Number::as_integer)) {
                         (Node::Add(_), Some(n)) if (2..=MAX_EXPANDED_POWER).contains(&n) => {
                             let copies = vec![base; n as usize];
-                            self.distribute(&copies, room, &mut products)?
+                            self.distribute(&copies, room, &mut products)
                         }
-                        _ => self.pow(base, exponent),
+                        _ => Some(self.pow(base, exponent)),
                     }
                 }
-                Node::Call(func, arg) => self.call(func, arg),
+                Node::Call(func, arg) => Some(self.call(func, arg)),
             };
-            self.expand_memo.insert(id, result);
-            if self.len() - start + products > budget {
-                return None;
+            let over = self.len() - start + products > budget;
+            match result {
+                Some(result) if !over => {
+                    self.expand_memo.insert(id, result);
+                }
+                _ => {
+                    self.note_failed(e, budget);
+                    return None;
+                }
             }
         }
         Some(self.expand_memo[&e])
+    }
+
+    /// Remembers that expanding `e` takes more than `budget`.
+    fn note_failed(&mut self, e: ExprId, budget: usize) {
+        let failed = self.expand_failed.entry(e).or_insert(budget);
+        *failed = (*failed).max(budget);
     }
 
     /// An upper bound on the number of terms of `e` expanded (saturating): a sum has its
