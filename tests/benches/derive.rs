@@ -40,3 +40,31 @@ fn macro_expansion(bencher: divan::Bencher, n: usize) {
         liectl_dsl::emit::module(&compiled, &file.name, liectl_dsl::emit::Mode::Macro, None)
     });
 }
+
+// The family's numeric check beyond what CI runs (N = 5 and 6): the derived L_f^k h
+// against Taylor-mode differentiation of the interpreted plant, at one state, asserted
+// on every iteration (tests/tests/chain.rs runs it for N <= 4).
+#[path = "../tests/common/taylor.rs"]
+mod taylor;
+
+#[divan::bench(args = [5, 6], sample_count = 3)]
+fn taylor_check(bencher: divan::Bencher, n: usize) {
+    let file = file(n, Form::Explicit);
+    let c = liectl_dsl::compile(&file, &Default::default()).expect("valid");
+    let model = &c.analyzed.model;
+    let states: Vec<usize> = model.states.iter().map(|s| s.symbol.0 as usize).collect();
+    let mut values = model.default_symbol_values();
+    for (k, &s) in states.iter().enumerate() {
+        values[s] = if k % 2 == 0 { 0.3 - 0.05 * k as f64 } else { 0.2 };
+    }
+    bencher.bench(|| {
+        let derived = c.ir.lie.eval(&values);
+        let taylor = taylor::output_derivatives(&c.ir.dynamics, &c.ir.output, &values, &states);
+        for i in 0..n {
+            for k in 0..5 {
+                let (a, b) = (derived[5 * i + k], taylor[i][k]);
+                assert!((a - b).abs() <= 1e-8 * a.abs().max(b.abs()).max(1.0), "N = {n}: L_f^{k} y{} {a} / {b}", i + 1);
+            }
+        }
+    });
+}

@@ -197,7 +197,6 @@ fn emitted_steps_match_the_interpreter() {
 /// comparison times, q_i = 0.3 - 0.1 i, w_i = 0.2, th_i = q_i + 0.01, v_i = -0.1, r = 0.
 #[test]
 fn the_law_is_casadi_s() {
-    use liectl_runtime::Controller;
     use liectl_tests::three_link_flexible_arm as arm3;
     let casadi = [-5.410904519754833, -2.8402879446251124, -0.5447524054475454];
     let x: [f64; 12] = std::array::from_fn(|k| match (k / 6, k % 2) {
@@ -212,4 +211,28 @@ fn the_law_is_casadi_s() {
     for i in 0..3 {
         assert!(close(u[i], casadi[i], 1e-12), "u{}: liectl {} CasADi {}", i + 1, u[i], casadi[i]);
     }
+}
+
+/// The jets against the series of known functions, at x(t) = 0.3 + t.
+#[test]
+fn taylor_series_of_known_functions() {
+    use liectl_dsl::sym::Func;
+    use taylor::{Jet, ORDER};
+    // t -> x(t) = 0.3 + t: sin, exp, ln, sqrt, atan against their own series.
+    let x = Jet([0.3, 1.0, 0.0, 0.0, 0.0]);
+    let d = 1e-12;
+    let close = |a: Jet, f: &dyn Fn(f64) -> f64, derivs: [f64; ORDER]| {
+        for k in 0..ORDER {
+            let fact: f64 = (1..=k).map(|i| i as f64).product();
+            assert!((a.0[k] * fact - derivs[k]).abs() < 1e-9 * derivs[k].abs().max(1.0), "{k}: {a:?}");
+        }
+        assert!((a.0[0] - f(0.3)).abs() < d);
+    };
+    let (s, c) = (0.3f64.sin(), 0.3f64.cos());
+    close(x.call(Func::Sin), &f64::sin, [s, c, -s, -c, s]);
+    let e = 0.3f64.exp();
+    close(x.call(Func::Exp), &f64::exp, [e; ORDER]);
+    close(x.call(Func::Ln), &f64::ln, [0.3f64.ln(), 1.0 / 0.3, -1.0 / 0.09, 2.0 / 0.027, -6.0 / 0.0081]);
+    let r = 0.3f64.sqrt();
+    close(x.sqrt(), &f64::sqrt, [r, 0.5 / r, -0.25 / (r * 0.3), 0.375 / (r * 0.09), -0.9375 / (r * 0.027)]);
 }

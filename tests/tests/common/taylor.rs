@@ -104,7 +104,7 @@ impl Jet {
         self.ln().mul(b).exp()
     }
 
-    fn sqrt(self) -> Jet {
+    pub fn sqrt(self) -> Jet {
         // y^2 = a: y_k = (a_k - sum_(0<i<k) y_i y_(k-i)) / (2 y_0).
         let mut y = [0.0; ORDER];
         y[0] = self.0[0].sqrt();
@@ -115,7 +115,7 @@ impl Jet {
         Jet(y)
     }
 
-    fn call(self, f: Func) -> Jet {
+    pub fn call(self, f: Func) -> Jet {
         match f {
             Func::Sin => self.sin_cos().0,
             Func::Cos => self.sin_cos().1,
@@ -185,30 +185,4 @@ pub fn output_derivatives(dynamics: &Program, output: &Program, values: &[f64], 
         factorial[k] = factorial[k - 1] * k as f64;
     }
     run(output, &symbols).into_iter().map(|h| std::array::from_fn(|k| h.0[k] * factorial[k])).collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn series_of_known_functions() {
-        // t -> x(t) = 0.3 + t: sin, exp, ln, sqrt, atan against their own series.
-        let x = Jet([0.3, 1.0, 0.0, 0.0, 0.0]);
-        let d = 1e-12;
-        let close = |a: Jet, f: &dyn Fn(f64) -> f64, derivs: [f64; ORDER]| {
-            for k in 0..ORDER {
-                let fact: f64 = (1..=k).map(|i| i as f64).product();
-                assert!((a.0[k] * fact - derivs[k]).abs() < 1e-9 * derivs[k].abs().max(1.0), "{k}: {a:?}");
-            }
-            assert!((a.0[0] - f(0.3)).abs() < d);
-        };
-        let (s, c) = (0.3f64.sin(), 0.3f64.cos());
-        close(x.call(Func::Sin), &f64::sin, [s, c, -s, -c, s]);
-        let e = 0.3f64.exp();
-        close(x.call(Func::Exp), &f64::exp, [e; ORDER]);
-        close(x.call(Func::Ln), &f64::ln, [0.3f64.ln(), 1.0 / 0.3, -1.0 / 0.09, 2.0 / 0.027, -6.0 / 0.0081]);
-        let r = 0.3f64.sqrt();
-        close(x.sqrt(), &f64::sqrt, [r, 0.5 / r, -0.25 / (r * 0.3), 0.375 / (r * 0.09), -0.9375 / (r * 0.027)]);
-    }
 }
