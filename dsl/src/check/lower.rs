@@ -24,7 +24,49 @@ pub struct Lowerer<'a> {
 }
 
 impl Lowerer<'_> {
+    /// `e` as an expression; a constant part that is not a finite number (a division by
+    /// zero, `exp(1000)`, `ln(0)`), or that cannot be held exactly, is an error at its
+    /// span, and lowers to 0 so that one mistake is reported once.
     pub fn lower(&mut self, e: &Expr, resolve: &mut dyn FnMut(&mut Exprs, &str, Span) -> Resolved) -> ExprId {
+        let errors = self.diags.errors().count();
+        let v = self.lower_unchecked(e, resolve);
+        if self.diags.errors().count() > errors {
+            return v;
+        }
+        self.finite(v, e)
+    }
+
+    /// `v` (lowered from `e`), or 0 with an error if `v` is a constant whose value is not
+    /// a finite number, or a number arithmetic could not hold exactly.
+    fn finite(&mut self, v: ExprId, e: &Expr) -> ExprId {
+        if !self.exprs.is_constant(v) {
+            return v;
+        }
+        // error: `exp(1000)` is not a finite number
+        let value = self.exprs.eval_at(v, &[]);
+        if !value.is_finite() {
+            let what = if value.is_nan() { "not a number" } else { "infinite" };
+            self.diags.push(
+                Diagnostic::error("this constant is not a finite number")
+                    .at(e.span, format!("its value is {what} ({value})"))
+                    .help("a value of the model must be a finite number: check for a division by zero, an overflow, or a function outside its domain"),
+            );
+            return self.exprs.zero();
+        }
+        // error: `2^200` cannot be held exactly
+        if let Some(n) = self.exprs.as_number(v).filter(|n| !n.is_exact()) {
+            self.diags.push(
+                Diagnostic::error("this constant cannot be held exactly")
+                    .at(e.span, format!("its value, about {:.4e}, needs more than 128-bit integers", n.to_f64()))
+                    .note("liectl keeps every number as an exact fraction of 128-bit integers: magnitudes from about 1e-38 to 1.7e38, and 38 significant digits")
+                    .help("rescale the model's units, or make the value a `param`"),
+            );
+            return self.exprs.zero();
+        }
+        v
+    }
+
+    fn lower_unchecked(&mut self, e: &Expr, resolve: &mut dyn FnMut(&mut Exprs, &str, Span) -> Resolved) -> ExprId {
         match &e.kind {
             ExprKind::Number(text) => match Number::parse(text) {
                 Some(n) => self.exprs.num(n),
@@ -61,6 +103,9 @@ impl Lowerer<'_> {
             ExprKind::Pow(base, exponent) => {
                 let b = self.lower(base, resolve);
                 let x = self.lower(exponent, resolve);
+                if self.exprs.is_zero(b) && self.exprs.as_number(x).is_some_and(|n| n.is_negative()) {
+                    return self.division_by_zero(base.span, "0 to a negative power");
+                }
                 self.exprs.pow(b, x)
             }
             ExprKind::Call(func, args) => {
@@ -143,6 +188,10 @@ impl Lowerer<'_> {
                 continue;
             }
             let v = self.lower(e, resolve);
+            if invert && self.exprs.is_zero(v) {
+                out.push(self.division_by_zero(e.span, "this divisor is 0"));
+                continue;
+            }
             out.push(if invert {
                 let m = self.exprs.num(Number::MINUS_ONE);
                 self.exprs.pow(v, m)
@@ -150,6 +199,16 @@ impl Lowerer<'_> {
                 v
             });
         }
+    }
+}
+
+impl Lowerer<'_> {
+    // error: division by zero
+    fn division_by_zero(&mut self, span: Span, label: &str) -> ExprId {
+        self.diags.push(Diagnostic::error("division by zero").at(span, label).help(
+            "a value of the model must be a finite number; if a parameter is 0 here, the model is singular for it",
+        ));
+        self.exprs.zero()
     }
 }
 

@@ -784,6 +784,15 @@ impl<'a> Checker<'a> {
             } else {
                 let digits = &name.name[1..];
                 let j = if digits.is_empty() {
+                    // error: `g` is given, but the model has no input
+                    if m == 0 {
+                        self.diags.push(
+                            Diagnostic::error("`g` is given, but the model has no input")
+                                .at(name.span, "an input's vector field")
+                                .help("declare the actuator, such as `input u`, or drop `g`"),
+                        );
+                        continue;
+                    }
                     if m > 1 {
                         self.diags.push(
                             Diagnostic::error("`g` is ambiguous with several inputs")

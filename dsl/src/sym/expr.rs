@@ -233,6 +233,11 @@ impl Exprs {
         self.symbols_of[e.0 as usize].contains(symbol)
     }
 
+    /// Whether `e` mentions no symbol at all: a number (its value known now).
+    pub fn is_constant(&self, e: ExprId) -> bool {
+        self.symbols_of[e.0 as usize] == SymbolSet::default()
+    }
+
     /// Whether `e` mentions any of `symbols`.
     pub fn depends_on_any(&self, e: ExprId, symbols: &[SymbolId]) -> bool {
         symbols.iter().any(|&s| self.depends_on(e, s))

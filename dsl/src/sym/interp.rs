@@ -457,7 +457,7 @@ mod tests {
         check_same(&["sin(x)", "cos(x)", "tan(x)", "exp(x)", "ln(p)", "sinh(y)", "cosh(y)", "tanh(y)", "atan(y)"], &at);
         check_same(&["x^2", "x^5", "y^(-3)", "p^(3/2)", "2/3*x + 0.1*y - 7"], &at);
         check_same(&["4", "x", "p*p/(x+p)", "sin(x+y)*p/(2*p) - p^2*y"], &at);
-        check_same(&["ln(x - 10)", "1/(x - x)", "sqrt(y)"], &at);
+        check_same(&["ln(x - 10)", "1/(y + 1.7)", "sqrt(y)"], &at);
     }
 
     #[test]

@@ -198,16 +198,23 @@ impl Number {
         self.mul(other.recip())
     }
 
-    /// `self^n` for an integer `n`, exact where it fits.
+    /// `self^n` for an integer `n`, exact where it fits (by repeated squaring, so a huge
+    /// `n` costs its bits, not its size).
     pub fn powi(self, n: i128) -> Number {
         if let Number::Rational(..) = self {
             let exact = (|| {
                 let mut result = Number::ONE;
-                let base = if n < 0 { self.recip() } else { self };
-                let e = u32::try_from(n.unsigned_abs()).ok()?;
-                for _ in 0..e {
-                    result = result.mul(base);
-                    if !result.is_exact() {
+                let mut base = if n < 0 { self.recip() } else { self };
+                let mut e = n.unsigned_abs();
+                while e > 0 {
+                    if e & 1 == 1 {
+                        result = result.mul(base);
+                    }
+                    e >>= 1;
+                    if e > 0 {
+                        base = base.mul(base);
+                    }
+                    if !result.is_exact() || !base.is_exact() {
                         return None;
                     }
                 }
@@ -256,6 +263,16 @@ mod tests {
         assert_eq!(Number::parse("9.81"), Some(Number::Rational(981, 100)));
         assert_eq!(Number::parse("1e30"), Some(Number::Rational(10i128.pow(30), 1)));
         assert!(matches!(Number::parse("1e400"), Some(Number::Float(f)) if f.is_infinite()));
+    }
+
+    #[test]
+    fn huge_integer_powers_cost_their_bits() {
+        assert_eq!(Number::ONE.powi(4_000_000_000), Number::ONE);
+        assert_eq!(Number::MINUS_ONE.powi(1_000_000_000_001), Number::MINUS_ONE);
+        assert_eq!(Number::int(2).powi(100), Number::Rational(1 << 100, 1));
+        assert_eq!(Number::int(2).powi(130), Number::Float(2f64.powi(130)));
+        assert!(!Number::int(2).powi(1 << 40).to_f64().is_finite());
+        assert_eq!(Number::HALF.powi(-3), Number::int(8));
     }
 
     #[test]

@@ -386,6 +386,10 @@ impl Settings<'_> {
                 );
                 None
             }
+            Err(PolyError::Invalid(errors)) => {
+                errors.into_iter().for_each(|d| diags.push(d));
+                None
+            }
             Err(PolyError::UnknownName(name)) => {
                 diags.push(
                     Diagnostic::error(format!("unknown name `{name}` in `{key}`"))
@@ -537,6 +541,10 @@ impl Settings<'_> {
                             Diagnostic::error(format!("`{key}` is not a polynomial in `s`"))
                                 .at(e.span, format!("the term `{what}` is not a number times a power of `s`")),
                         );
+                        return None;
+                    }
+                    Err(PolyError::Invalid(errors)) => {
+                        errors.into_iter().for_each(|d| diags.push(d));
                         return None;
                     }
                 }

@@ -124,6 +124,9 @@ pub enum PolyError {
     NotPolynomial(String),
     /// A name other than `s` or a constant.
     UnknownName(String),
+    /// A value that is not a finite number, or not held exactly (a division by zero, an
+    /// overflow): the errors, at their spans.
+    Invalid(Vec<crate::diag::Diagnostic>),
 }
 
 /// Expands a polynomial expression in `s`. `constant` resolves other names (the model's
@@ -148,8 +151,8 @@ pub fn from_expr(e: &Expr, constant: &dyn Fn(&str) -> Option<Number>) -> Result<
     if let Some(name) = unknown {
         return Err(PolyError::UnknownName(name));
     }
-    if let Some(d) = diags.errors().next() {
-        return Err(PolyError::NotPolynomial(d.message.clone()));
+    if diags.has_errors() {
+        return Err(PolyError::Invalid(diags.into_vec().into_iter().filter(|d| d.is_error()).collect()));
     }
     let expanded = exprs.expand(value);
     let terms: Vec<_> = match exprs.node(expanded) {
@@ -174,6 +177,13 @@ pub fn from_expr(e: &Expr, constant: &dyn Fn(&str) -> Option<Number>) -> Result<
             coefficients.resize(power + 1, Number::ZERO);
         }
         coefficients[power] = coefficients[power].add(c);
+    }
+    // error: the coefficient of s^2 cannot be held exactly
+    if let Some(k) = coefficients.iter().position(|c| !c.is_exact() || !c.to_f64().is_finite()) {
+        let d = crate::diag::Diagnostic::error(format!("the coefficient of s^{k} cannot be held exactly"))
+            .at(e.span, format!("it is about {:.4e}", coefficients[k].to_f64()))
+            .note("liectl keeps every number as an exact fraction of 128-bit integers: magnitudes from about 1e-38 to 1.7e38");
+        return Err(PolyError::Invalid(vec![d]));
     }
     while coefficients.len() > 1 && coefficients.last().is_some_and(|c| c.is_zero()) {
         coefficients.pop();
