@@ -124,6 +124,14 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics, ph
     let n = model.states.len();
     let total: usize = relative_degree.iter().sum();
     let square = decoupling.len() == model.inputs.len();
+    // error: the decoupling matrix has rank 1 of 2 at every state
+    if square && decoupling.len() > 1 {
+        let rank = largest_rank(model, &decoupling, &values, &search_box, &mut rng);
+        if rank < decoupling.len() {
+            report_rank(model, rank, decoupling.len(), diags);
+            return None;
+        }
+    }
     let start = Instant::now();
     let determinant =
         if square && decoupling.len() <= 3 { Some(determinant(&mut model.exprs, &decoupling)) } else { None };
@@ -364,6 +372,67 @@ fn numerically_zero(
         }
     }
     true
+}
+
+/// How many random states the rank of the decoupling matrix is taken at.
+const RANK_POINTS: usize = 32;
+
+/// The largest numeric rank A(x) has at the centre of the search box and at random
+/// states in it (singular values above 1e-9 of the largest): below m, the outputs have
+/// no vector relative degree anywhere.
+fn largest_rank(
+    model: &Model,
+    decoupling: &[Vec<ExprId>],
+    values: &[f64],
+    search_box: &[(f64, f64, BoxSource)],
+    rng: &mut Rng,
+) -> usize {
+    let m = decoupling.len();
+    let entries: Vec<ExprId> = decoupling.iter().flatten().copied().collect();
+    let program = Program::build(&model.exprs, &entries);
+    let states = model.state_symbols();
+    let mut point = values.to_vec();
+    let (mut temps, mut out) = (Vec::new(), vec![0.0; entries.len()]);
+    let mut largest = 0;
+    for k in 0..=RANK_POINTS {
+        for (&s, &(lo, hi, _)) in states.iter().zip(search_box) {
+            point[s.0 as usize] = if k == 0 { 0.5 * (lo + hi) } else { lo + (hi - lo) * rng.next() };
+        }
+        program.eval_into(&point, &mut temps, &mut out);
+        if !out.iter().all(|v| v.is_finite()) {
+            continue;
+        }
+        let singular = nalgebra::DMatrix::from_row_slice(m, m, &out).singular_values();
+        let top = singular.max();
+        let rank = if top > 0.0 { singular.iter().filter(|&&v| v > 1e-9 * top).count() } else { 0 };
+        largest = largest.max(rank);
+        if largest == m {
+            break;
+        }
+    }
+    largest
+}
+
+// error: the decoupling matrix has rank 1 of 2 at every state: no vector relative degree
+fn report_rank(model: &Model, rank: usize, m: usize, diags: &mut Diagnostics) {
+    let mut d = Diagnostic::error(format!(
+        "the decoupling matrix has rank {rank} of {m} at every state: no vector relative degree"
+    ));
+    d = match model.controllers.first() {
+        Some(c) => d.at(c.name.span, "no controller can decouple the outputs"),
+        None => d.at(model.outputs[0].span, "the outputs cannot be steered independently"),
+    };
+    for c in model.controllers.iter().skip(1) {
+        d = d.also(c.name.span, "nor this one");
+    }
+    let names: Vec<String> = model.outputs.iter().map(|o| format!("`{}`", o.name)).collect();
+    d = d
+        .note(format!(
+            "A[i][j] = L_uj L_f^(r_i-1) y_i, the outputs {} and the inputs in order: its rank is at most {rank} at the centre of the search box and at {RANK_POINTS} random states in it, so no input moves each output on its own",
+            names.join(", ")
+        ))
+        .help("where an input reaches the outputs only together with another, or through another's derivatives, delay it (dynamic extension: give it a state, `der(u1s) = u1r`, and make `u1r` the input), or choose other outputs");
+    diags.push(d);
 }
 
 /// `det(a)` for a square matrix of up to 3x3, expanded.
