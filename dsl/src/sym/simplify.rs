@@ -584,7 +584,12 @@ impl Exprs {
                     next.push(self.mul2(t, p));
                 }
             }
-            terms = next;
+            // Like terms collected after each factor: (s + 1)^30 has 31 terms, not 2^30.
+            let sum = self.add(&next);
+            terms = match self.node(sum) {
+                Node::Add(ts) => ts.to_vec(),
+                _ => vec![sum],
+            };
         }
         *products += made;
         Some(self.add(&terms))

@@ -65,31 +65,55 @@ impl Poly {
         if out.is_empty() { "0".into() } else { out }
     }
 
-    /// Checks that every root has a negative real part, exactly, with the Routh array.
+    /// Checks that every root has a negative real part, exactly, with the Routh array in
+    /// arbitrary-precision rationals (its entries' numerators and denominators grow with
+    /// the degree: (s + 1)^110's overflow 128 bits, and a rounded entry can turn the
+    /// verdict).
     pub fn routh_hurwitz(&self) -> Result<(), NotHurwitz> {
-        let positive = |c: Number| !c.is_zero() && !c.is_negative();
+        use num_traits::{Signed, Zero};
+        let positive = |c: &BigRational| c.is_positive();
         let n = self.degree();
         // Highest power first: a[0] s^n + a[1] s^(n-1) + ...
-        let a: Vec<Number> = self.coefficients.iter().rev().copied().collect();
-        if let Some((i, &c)) = a.iter().enumerate().find(|&(_, &c)| !positive(c)) {
-            return Err(NotHurwitz::Coefficient { power: n - i, value: c });
+        let a: Vec<BigRational> = self.coefficients.iter().rev().map(|&c| big(c)).collect();
+        if let Some((i, c)) = a.iter().enumerate().find(|&(_, c)| !positive(c)) {
+            return Err(NotHurwitz::Coefficient { power: n - i, value: number(c) });
         }
-        let at = |row: &Vec<Number>, i: usize| row.get(i).copied().unwrap_or(Number::ZERO);
-        let mut previous: Vec<Number> = a.iter().step_by(2).copied().collect();
-        let mut current: Vec<Number> = a.iter().skip(1).step_by(2).copied().collect();
+        let at = |row: &Vec<BigRational>, i: usize| row.get(i).cloned().unwrap_or_else(BigRational::zero);
+        let mut previous: Vec<BigRational> = a.iter().step_by(2).cloned().collect();
+        let mut current: Vec<BigRational> = a.iter().skip(1).step_by(2).cloned().collect();
         // Row k (of s^(n-k)) for k = 2..=n: b_i = (c_0 p_(i+1) - p_0 c_(i+1)) / c_0.
         for k in 2..=n {
             let pivot = at(&current, 0);
-            if !positive(pivot) {
-                return Err(NotHurwitz::RouthRow { power: n + 1 - k, value: pivot });
+            if !positive(&pivot) {
+                return Err(NotHurwitz::RouthRow { power: n + 1 - k, value: number(&pivot) });
             }
-            let next: Vec<Number> = (0..previous.len())
-                .map(|i| pivot.mul(at(&previous, i + 1)).sub(at(&previous, 0).mul(at(&current, i + 1))).div(pivot))
+            let next: Vec<BigRational> = (0..previous.len())
+                .map(|i| (&pivot * at(&previous, i + 1) - at(&previous, 0) * at(&current, i + 1)) / &pivot)
                 .collect();
             previous = std::mem::replace(&mut current, next);
         }
         let last = at(&current, 0);
-        if n >= 1 && !positive(last) { Err(NotHurwitz::RouthRow { power: 0, value: last }) } else { Ok(()) }
+        if n >= 1 && !positive(&last) { Err(NotHurwitz::RouthRow { power: 0, value: number(&last) }) } else { Ok(()) }
+    }
+}
+
+type BigRational = num_rational::BigRational;
+
+/// An exact coefficient as an arbitrary-precision rational (a float one, which the
+/// polynomial reader refuses, by its exact binary value).
+fn big(c: Number) -> BigRational {
+    match c {
+        Number::Rational(p, q) => BigRational::new(p.into(), q.into()),
+        Number::Float(f) => BigRational::from_float(f).unwrap_or_default(),
+    }
+}
+
+/// A Routh entry for a message: exact where it fits 128 bits, else its nearest float.
+fn number(c: &BigRational) -> Number {
+    use num_traits::ToPrimitive;
+    match (c.numer().to_i128(), c.denom().to_i128()) {
+        (Some(p), Some(q)) => Number::rational(p, q),
+        _ => Number::Float(c.to_f64().unwrap_or(f64::NAN)),
     }
 }
 
@@ -269,6 +293,23 @@ mod tests {
         // All coefficients positive, yet unstable: s^3 + s^2 + 2 s + 8.
         assert!(poly("s^3 + s^2 + 2*s + 8").routh_hurwitz().is_err());
         assert_eq!(poly("s + 5").routh_hurwitz(), Ok(()));
+    }
+
+    #[test]
+    fn high_degrees_expand_and_are_hurwitz_exactly() {
+        // (s + 1)^30 expands; 110 poles at -1 (coefficients up to C(110, 55), about 2e32)
+        // pass the Routh test, whose entries need far more than 128 bits.
+        let p = poly("(s + 1)^30");
+        assert_eq!(p.degree(), 30);
+        assert_eq!(p.coefficients[15], n(155117520));
+        assert_eq!(p.routh_hurwitz(), Ok(()));
+        let p = from_poles(&vec![(n(-1), n(0)); 110]).unwrap();
+        assert_eq!(p.degree(), 110);
+        assert_eq!(p.routh_hurwitz(), Ok(()));
+        // One pole on the right half plane among them is found.
+        let mut poles = vec![(n(-1), n(0)); 109];
+        poles.push((Number::rational(1, 100), n(0)));
+        assert!(from_poles(&poles).unwrap().routh_hurwitz().is_err());
     }
 
     #[test]
