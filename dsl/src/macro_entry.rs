@@ -25,14 +25,19 @@ fn from_path(path: &syn::LitStr) -> TokenStream {
     let relative = path.value();
     let base = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into());
     let full = std::path::Path::new(&base).join(&relative);
-    let text = match std::fs::read_to_string(&full) {
-        Ok(t) => t,
+    let file = match SourceFile::read(&full) {
+        Ok(f) => SourceFile::new(relative.clone(), f.text),
         Err(e) => {
+            if let Some((file, d)) = e.diagnostic() {
+                let file = SourceFile::new(relative.clone(), file.text.clone());
+                let mut diags = crate::diag::Diagnostics::default();
+                diags.push(d);
+                return errors(&file, &diags, path.span(), None);
+            }
             let message = format!("cannot read the model file `{relative}`: {e}");
             return syn::Error::new(path.span(), message).to_compile_error();
         }
     };
-    let file = SourceFile::new(relative.clone(), text);
     let tracked = full.display().to_string();
     match crate::compile(&file, &Options::default()) {
         Ok(compiled) => {

@@ -28,6 +28,41 @@ impl Span {
     }
 }
 
+/// Why [`SourceFile::read`] has no text.
+#[derive(Debug)]
+pub enum ReadError {
+    /// The file could not be read.
+    Io(std::io::Error),
+    /// The file is not UTF-8 text: the file decoded with the invalid bytes replaced, and
+    /// where the first of them (`byte`) is.
+    NotUtf8 { file: SourceFile, at: Span, byte: u8 },
+}
+
+impl ReadError {
+    /// The diagnostic for a file that is not UTF-8 (`None` for an I/O error).
+    pub fn diagnostic(&self) -> Option<(&SourceFile, crate::diag::Diagnostic)> {
+        match self {
+            ReadError::Io(_) => None,
+            // error: this file is not UTF-8 text
+            ReadError::NotUtf8 { file, at, byte } => Some((
+                file,
+                crate::diag::Diagnostic::error("this file is not UTF-8 text")
+                    .at(*at, format!("the byte 0x{byte:02x} here is not UTF-8"))
+                    .help("save the file as UTF-8 (model files are text; names and comments may use any Unicode)"),
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for ReadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ReadError::Io(e) => write!(f, "{e}"),
+            ReadError::NotUtf8 { byte, .. } => write!(f, "not UTF-8 text (the byte 0x{byte:02x})"),
+        }
+    }
+}
+
 /// A model file: its display name (the path as the user gave it), its text, and the byte
 /// offset of each line start.
 #[derive(Clone, Debug)]
@@ -38,22 +73,33 @@ pub struct SourceFile {
 }
 
 impl SourceFile {
+    /// A file of `text`; a leading byte order mark is not part of the text.
     pub fn new(name: impl Into<String>, text: impl Into<String>) -> SourceFile {
-        let text = text.into();
+        let mut text = text.into();
+        if text.starts_with('\u{feff}') {
+            text.drain(..'\u{feff}'.len_utf8());
+        }
         let line_starts = std::iter::once(0).chain(text.match_indices('\n').map(|(i, _)| i + 1)).collect();
         SourceFile { name: name.into(), text, line_starts }
     }
 
-    /// Reads a file; the display name is the path as given.
-    pub fn read(path: &std::path::Path) -> std::io::Result<SourceFile> {
-        let bytes = std::fs::read(path)?;
-        let text = String::from_utf8(bytes).map_err(|e| {
-            std::io::Error::new(
-                std::io::ErrorKind::InvalidData,
-                format!("not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
-            )
-        })?;
-        Ok(SourceFile::new(path.display().to_string(), text))
+    /// Reads a file; the display name is the path as given. A file that is not UTF-8
+    /// text is [`ReadError::NotUtf8`], with the text decoded lossily so that the first
+    /// bad byte can be shown at its line and column.
+    pub fn read(path: &std::path::Path) -> Result<SourceFile, ReadError> {
+        let bytes = std::fs::read(path).map_err(ReadError::Io)?;
+        let name = path.display().to_string();
+        match String::from_utf8(bytes) {
+            Ok(text) => Ok(SourceFile::new(name, text)),
+            Err(e) => {
+                let valid = e.utf8_error().valid_up_to();
+                let bad = e.as_bytes()[valid];
+                let text = String::from_utf8_lossy(e.as_bytes()).into_owned();
+                // The lossy text is the valid prefix, then U+FFFD (3 bytes) for the bad one.
+                let at = Span::new(valid, valid + '\u{fffd}'.len_utf8());
+                Err(ReadError::NotUtf8 { file: SourceFile::new(name, text), at, byte: bad })
+            }
+        }
     }
 
     pub fn line_starts(&self) -> &[usize] {

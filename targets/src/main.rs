@@ -212,9 +212,9 @@ fn firmware_command(path: &Path, float: Option<FloatArg>, dir: &Path, args: Firm
     };
     let analyzed = &compiled.analyzed;
     let (scenario_file, base, scenario_name) = match &args.scenario {
-        Some(p) => match SourceFile::read(p) {
+        Some(p) => match read_source(p) {
             Ok(f) => (f, p.parent().unwrap_or(Path::new(".")).to_path_buf(), p.display().to_string()),
-            Err(e) => return usage_error(format_args!("cannot read `{}`: {e}", p.display())),
+            Err(code) => return code,
         },
         None => {
             let text = firmware::default_scenario(&compiled);
@@ -314,9 +314,9 @@ fn inspect_command(
     explain: bool,
     timings: bool,
 ) -> ExitCode {
-    let file = match SourceFile::read(path) {
+    let file = match read_source(path) {
         Ok(f) => f,
-        Err(e) => return usage_error(format_args!("cannot read `{}`: {e}", path.display())),
+        Err(code) => return code,
     };
     let parsed = (|| -> Result<_, String> {
         let at = at.as_deref().map(|t| assignments(t, "--at")).transpose()?;
@@ -397,10 +397,22 @@ fn inspect_command(
     ExitCode::SUCCESS
 }
 
+/// Reads a file named on the command line: one that cannot be read is a bad command line
+/// (exit 2), one that is not UTF-8 an invalid file, reported at its first bad byte (exit 1).
+fn read_source(path: &Path) -> Result<SourceFile, ExitCode> {
+    SourceFile::read(path).map_err(|e| match e.diagnostic() {
+        Some((file, d)) => {
+            diag::eprint(file, [&d]);
+            eprintln!("error: `{}` has 1 error", path.display());
+            ExitCode::from(INVALID_MODEL)
+        }
+        None => usage_error(format_args!("cannot read `{}`: {e}", path.display())),
+    })
+}
+
 /// Reads and compiles a model file; on error, prints the report and returns the exit code.
 fn compiled_model(path: &Path, options: &lie::Options) -> Result<(SourceFile, liectl_dsl::Compiled), ExitCode> {
-    let file =
-        SourceFile::read(path).map_err(|e| usage_error(format_args!("cannot read `{}`: {e}", path.display())))?;
+    let file = read_source(path)?;
     match liectl_dsl::compile(&file, options) {
         Ok(a) => Ok((file, a)),
         Err(diags) => {
@@ -492,8 +504,7 @@ fn sim_command(
 /// Reads and checks a scenario file against a model; on error, prints the report and
 /// returns the exit code.
 fn load_scenario(analyzed: &liectl_dsl::Analyzed, path: &Path) -> Result<sim::Simulation, ExitCode> {
-    let file =
-        SourceFile::read(path).map_err(|e| usage_error(format_args!("cannot read `{}`: {e}", path.display())))?;
+    let file = read_source(path)?;
     let base = path.parent().unwrap_or(Path::new("."));
     sim::Simulation::load(analyzed, &file, base).map_err(|e| file_errors(&e, "the scenario", path))
 }
@@ -530,9 +541,9 @@ fn run_command(
         Ok(s) => s,
         Err(code) => return code,
     };
-    let rig_file = match SourceFile::read(rig_path) {
+    let rig_file = match read_source(rig_path) {
         Ok(f) => f,
-        Err(e) => return usage_error(format_args!("cannot read `{}`: {e}", rig_path.display())),
+        Err(code) => return code,
     };
     let rig = match liectl_targets::rig::config::load(&rig_file, &analyzed.model) {
         Ok(r) => r,

@@ -289,3 +289,34 @@ fn inspect_prints_the_closed_form_inverse() {
     let v = json(&["inspect", example("flexible_joint.lie").to_str().unwrap(), "--json"]);
     assert!(v.get("inverse").is_none(), "{v}");
 }
+
+#[test]
+fn a_file_that_is_not_utf8_is_an_error_at_its_first_bad_byte() {
+    let dir = std::env::temp_dir().join(format!("liectl-cli-utf8-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("latin1.lie");
+    std::fs::write(&path, b"model m\nstate x\n// caf\xe9\n").unwrap();
+    let out = liectl(&["inspect", path.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("error: this file is not UTF-8 text"), "{err}");
+    assert!(err.contains("latin1.lie:3:7"), "{err}");
+    assert!(err.contains("0xe9"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_byte_order_mark_is_accepted() {
+    let dir = std::env::temp_dir().join(format!("liectl-cli-bom-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bom.lie");
+    let mut text = b"\xef\xbb\xbf".to_vec();
+    text.extend(std::fs::read(example("maglev.lie")).unwrap());
+    std::fs::write(&path, text).unwrap();
+    let out = liectl(&["inspect", path.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Positions count from the first character after the mark.
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("bom.lie:25:8"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -185,6 +185,13 @@ fn toml_and_schema_errors_have_positions() {
     check(&format!("{VALID}durations = 2\n"), &["unknown field `durations`", "scenario.toml:5:1"]);
     check("duration = 1.0\n[reference.y]\n", &["missing field `sample_time`"]);
     check("duration = 1.0\nsample_time = [\n", &["scenario.toml:2:"]);
+    check(
+        "duration = true\nsample_time = 0.001\n",
+        &[
+            "invalid type: boolean `true`, expected a number, or a string holding a constant expression",
+            "scenario.toml:1:12",
+        ],
+    );
 }
 
 #[test]

@@ -133,11 +133,22 @@ pub fn lex(text: &str, diags: &mut Diagnostics) -> Vec<Token> {
                     while end < bytes.len() && is_ident_byte(bytes[end]) {
                         end += 1;
                     }
-                    diags.push(
+                    let (number, rest) = (&text[start..i], &text[i..end]);
+                    // `0x10`, `1_000`, `0b1`: the syntax of another language's numbers.
+                    let foreign = rest.starts_with('_')
+                        || (number == "0"
+                            && rest.len() > 1
+                            && matches!(rest.as_bytes()[0], b'x' | b'X' | b'b' | b'B' | b'o' | b'O'));
+                    let d = if foreign {
+                        Diagnostic::error(format!("`{number}{rest}` is not a number of the model language"))
+                            .at(Span::new(start, end), "not a number here")
+                            .note("numbers are decimal: `1000`, `0.0136`, `2.5e-3` (no `_` separators, no `0x`, `0b` or `0o` prefixes)")
+                    } else {
                         Diagnostic::error("a number cannot run into a name")
                             .at(Span::new(start, end), "write `*` between a number and a name")
-                            .help(format!("did you mean `{}*{}`?", &text[start..i], &text[i..end])),
-                    );
+                            .help(format!("did you mean `{number}*{rest}`?"))
+                    };
+                    diags.push(d);
                     i = end;
                 }
                 push(&mut tokens, kind, start, i);

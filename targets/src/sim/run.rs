@@ -568,14 +568,15 @@ impl<'c> Lane<'c> {
 /// read is an error at the scenario's `plant.model` key; a model with errors reports
 /// them in its own file.
 fn load_plant_model(path: &Path, key: Span, scenario: &SourceFile) -> Result<(SourceFile, Model), SimError> {
-    let file = SourceFile::read(path).map_err(|e| {
+    let file = SourceFile::read(path).map_err(|e| match e.diagnostic() {
+        Some((file, d)) => SimError::single(file.clone(), d),
         // error: cannot read the plant model `../arm.lie`: No such file or directory
-        SimError::single(
+        None => SimError::single(
             scenario.clone(),
             Diagnostic::error(format!("cannot read the plant model `{}`: {e}", path.display()))
                 .at(key, "`plant.model` names it here")
                 .help("the path is relative to the scenario file's folder"),
-        )
+        ),
     })?;
     let mut diags = liectl_dsl::diag::Diagnostics::default();
     let ast = liectl_dsl::syntax::parse(&file, &mut diags);

@@ -786,12 +786,36 @@ mod raw {
 
     /// A number: a TOML float or integer, or a string holding a constant expression
     /// (`"pi/2"`).
-    #[derive(Debug, Deserialize)]
-    #[serde(untagged)]
+    #[derive(Debug)]
     pub enum Num {
         Int(i64),
         Float(f64),
         Text(String),
+    }
+
+    impl<'de> Deserialize<'de> for Num {
+        fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Num, D::Error> {
+            struct Visitor;
+            impl serde::de::Visitor<'_> for Visitor {
+                type Value = Num;
+                fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                    f.write_str("a number, or a string holding a constant expression such as \"pi/2\"")
+                }
+                fn visit_i64<E>(self, v: i64) -> Result<Num, E> {
+                    Ok(Num::Int(v))
+                }
+                fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Num, E> {
+                    i64::try_from(v).map(Num::Int).map_err(|_| E::custom("an integer beyond 2^63"))
+                }
+                fn visit_f64<E>(self, v: f64) -> Result<Num, E> {
+                    Ok(Num::Float(v))
+                }
+                fn visit_str<E>(self, v: &str) -> Result<Num, E> {
+                    Ok(Num::Text(v.to_string()))
+                }
+            }
+            deserializer.deserialize_any(Visitor)
+        }
     }
 
     #[derive(Debug, Deserialize)]
