@@ -65,21 +65,42 @@ impl Exprs {
 
     /// The factors of a term as (base, exponent), numbers left out.
     fn term_factors(&self, t: ExprId) -> Vec<(ExprId, Number)> {
-        let factors: Vec<ExprId> = match self.node(t) {
+        self.factor_list(t).into_iter().filter(|&f| self.as_number(f).is_none()).map(|f| self.base_exponent(f)).collect()
+    }
+
+    fn factor_list(&self, t: ExprId) -> Vec<ExprId> {
+        match self.node(t) {
             Node::Mul(fs) => fs.to_vec(),
             _ => vec![t],
-        };
-        factors
-            .into_iter()
-            .filter(|&f| self.as_number(f).is_none())
-            .map(|f| match self.node(f) {
-                Node::Pow(b, x) => match self.as_number(*x) {
-                    Some(n) if n.as_integer().is_some() => (*b, n),
-                    _ => (f, Number::ONE),
-                },
+        }
+    }
+
+    /// A factor as (base, integer exponent): `x^3` is (x, 3); anything else is itself to
+    /// the power 1.
+    fn base_exponent(&self, f: ExprId) -> (ExprId, Number) {
+        match self.node(f) {
+            Node::Pow(b, x) => match self.as_number(*x) {
+                Some(n) if n.as_integer().is_some() => (*b, n),
                 _ => (f, Number::ONE),
-            })
-            .collect()
+            },
+            _ => (f, Number::ONE),
+        }
+    }
+
+    /// `t` with `base^power` divided out of its factor of that base, exactly: the exponent
+    /// lowered, or the factor removed. Multiplying by `base^-power` instead would not cancel
+    /// where the inverse is a base of its own (`exp(2)^-1` is `exp(-2)`).
+    fn divide_out(&mut self, t: ExprId, base: ExprId, power: Number) -> ExprId {
+        let mut factors = self.factor_list(t);
+        if let Some(i) = factors.iter().position(|&f| self.as_number(f).is_none() && self.base_exponent(f).0 == base) {
+            let (_, exponent) = self.base_exponent(factors[i]);
+            let rest = exponent.sub(power);
+            factors[i] = {
+                let p = self.num(rest);
+                self.pow(base, p)
+            };
+        }
+        self.mul(&factors)
     }
 
     /// A term as `c x y` (or `c x^2`) with `c` an exact number and `x`, `y` non-numeric
@@ -241,14 +262,10 @@ impl Exprs {
             let p = self.num(power);
             self.pow(base, p)
         };
-        let inverse = {
-            let p = self.num(power.neg());
-            self.pow(base, p)
-        };
         let (with, without): (Vec<ExprId>, Vec<ExprId>) = terms
             .iter()
             .partition(|&&t| self.term_factors(t).iter().any(|&(b, x)| b == base && x.is_negative() == negative));
-        let quotients: Vec<ExprId> = with.iter().map(|&t| self.mul2(t, inverse)).collect();
+        let quotients: Vec<ExprId> = with.iter().map(|&t| self.divide_out(t, base, power)).collect();
         let inner = self.factor_sum(quotients, depth + 1, search);
         let factored = self.mul2(factor, inner);
         let rest = self.factor_sum(without, depth + 1, search);
@@ -310,5 +327,13 @@ mod tests {
         check("a*sin(z)*x^2 + 2*a*sin(z)*x*y + a*sin(z)*y^2", "a*sin(z)*(x + y)^2");
         // Not a square: the cross term does not fit.
         check("x^2 + 3*x*y + y^2", "y^2 + x*(x + 3*y)");
+    }
+
+    #[test]
+    fn factors_that_do_not_cancel_by_division_stay_in_their_terms() {
+        // exp(2)^-1 is exp(-2), a base of its own: pulling exp(2) out of a term would leave
+        // exp(2)*exp(-2) in it, and the next level exp(4) (exp(2)^2 is exp(4)).
+        check("exp(2)*x + exp(2)*y", "exp(2)*(x + y)");
+        check("2^z*x + 2^z*y", "2^z*(x + y)");
     }
 }
