@@ -35,6 +35,33 @@ pub struct ModelIr {
     pub integral_symbols: Vec<SymbolId>,
 }
 
+impl ModelIr {
+    /// A constant that is not a finite f64 in one of the programs, with where it is. Every
+    /// constant of the file is finite, but the derivation can still overflow:
+    /// `exp(400)*exp(400)` in L_f^2 h.
+    pub fn non_finite_constant(&self) -> Option<(Overflow, f64)> {
+        let dynamics = [&self.dynamics, &self.plant.program].into_iter().chain(&self.dynamics_with_disturbances);
+        if let Some(v) = dynamics.filter_map(Program::non_finite_constant).next() {
+            return Some((Overflow::Dynamics, v));
+        }
+        if let Some(v) = [&self.output, &self.lie].into_iter().filter_map(Program::non_finite_constant).next() {
+            return Some((Overflow::Outputs, v));
+        }
+        let mut controllers = self.controllers.iter().enumerate();
+        controllers.find_map(|(i, c)| Some((Overflow::Controller(i), c.program.non_finite_constant()?)))
+    }
+}
+
+/// Where [`ModelIr::non_finite_constant`] found one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Overflow {
+    Dynamics,
+    /// The outputs or their Lie derivatives.
+    Outputs,
+    /// The step of `controllers[i]`.
+    Controller(usize),
+}
+
 #[derive(Clone, Debug)]
 pub struct ControllerIr {
     pub controller: Controller,

@@ -36,7 +36,7 @@ pub mod syntax;
 pub mod synth;
 pub mod zero_dynamics;
 
-use diag::Diagnostics;
+use diag::{Diagnostic, Diagnostics};
 use source::SourceFile;
 use std::time::Instant;
 
@@ -97,7 +97,33 @@ pub fn compile(file: &SourceFile, options: &lie::Options) -> Result<Compiled, Di
     let start = Instant::now();
     ir::refactor_controllers(&kept.analyzed.model, &mut kept.ir);
     kept.analyzed.phases.record("refactoring", start, kept.analyzed.model.exprs.len());
-    Ok(kept)
+    refuse_non_finite(kept)
+}
+
+/// `compiled`, or an error if a constant of its programs overflowed f64.
+fn refuse_non_finite(mut compiled: Compiled) -> Result<Compiled, Diagnostics> {
+    let Some((place, value)) = compiled.ir.non_finite_constant() else {
+        return Ok(compiled);
+    };
+    let model = &compiled.analyzed.model;
+    let (span, what) = match place {
+        ir::Overflow::Dynamics => {
+            (model.equation_spans.first().copied().unwrap_or_default(), "the dynamics".to_string())
+        }
+        ir::Overflow::Outputs => {
+            (model.outputs.first().map(|o| o.span).unwrap_or_default(), "the Lie derivatives".to_string())
+        }
+        ir::Overflow::Controller(i) => {
+            let c = &compiled.ir.controllers[i].controller;
+            (c.span, format!("the step of controller `{}`", c.name))
+        }
+    };
+    let diagnostic = Diagnostic::error(format!("a constant of {what} is not a finite number: {value}"))
+        .at(span, "derived from here")
+        .note("every constant of the file is finite; their product or power in the derivation overflows f64")
+        .help("rescale the model (units, or a parameter in place of a large constant)");
+    compiled.analyzed.diagnostics.push(diagnostic);
+    Err(std::mem::take(&mut compiled.analyzed.diagnostics))
 }
 
 fn compile_with(file: &SourceFile, options: &lie::Options, symbolic_consts: bool) -> Result<Compiled, Diagnostics> {

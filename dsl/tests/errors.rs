@@ -6,15 +6,15 @@ mod common;
 
 use liectl_dsl::diag::render_plain;
 use liectl_dsl::source::SourceFile;
-use liectl_dsl::{analyze, lie::Options};
+use liectl_dsl::{compile, lie::Options};
 
 #[test]
 fn bad_models() {
     insta::glob!("bad/*.lie", |path| {
         let text = std::fs::read_to_string(path).unwrap();
         let file = SourceFile::new(format!("bad/{}", path.file_name().unwrap().to_string_lossy()), text);
-        let diags = match analyze(&file, &Options::default()) {
-            Ok(a) => panic!("{} should not analyse cleanly (warnings: {:?})", file.name, a.diagnostics),
+        let diags = match compile(&file, &Options::default()) {
+            Ok(c) => panic!("{} should not compile cleanly (warnings: {:?})", file.name, c.analyzed.diagnostics),
             Err(d) => d,
         };
         assert!(diags.has_errors(), "{}: no error reported", file.name);

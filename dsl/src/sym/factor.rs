@@ -65,7 +65,11 @@ impl Exprs {
 
     /// The factors of a term as (base, exponent), numbers left out.
     fn term_factors(&self, t: ExprId) -> Vec<(ExprId, Number)> {
-        self.factor_list(t).into_iter().filter(|&f| self.as_number(f).is_none()).map(|f| self.base_exponent(f)).collect()
+        self.factor_list(t)
+            .into_iter()
+            .filter(|&f| self.as_number(f).is_none())
+            .map(|f| self.base_exponent(f))
+            .collect()
     }
 
     fn factor_list(&self, t: ExprId) -> Vec<ExprId> {

@@ -71,6 +71,14 @@ pub struct Program {
 }
 
 impl Program {
+    /// The first constant, in the instructions or the outputs, that is not a finite f64.
+    pub fn non_finite_constant(&self) -> Option<f64> {
+        let operands = self.instructions.iter().flat_map(Op::operands).chain(self.outputs.iter().copied());
+        operands
+            .filter_map(|o| if let Operand::Const(n) = o { Some(n.to_f64()) } else { None })
+            .find(|v| !v.is_finite())
+    }
+
     /// Which instructions depend only on constants and on the symbols `invariant` accepts
     /// (the parameters): those can be computed once, when the parameters are set, rather
     /// than at every step.
