@@ -6,7 +6,10 @@
 #   - libcomedi0 (comedilib: `liectl run`'s tests run through the real library, with the
 #     s626 fixture preloaded; liectl loads it at run time, so nothing links against it);
 #   - `cargo test --workspace`;
-#   - the no_std crate `tests/no-std` built for Cortex-M4F.
+#   - the no_std crate `tests/no-std` built for Cortex-M4F;
+#   - a minute of the mutation fuzzer (`tests/bin/fuzz.rs`): an input that panics, hangs,
+#     overruns the memory budget or compiles with a number that is not finite fails the
+#     run, minimized into `tests/fuzz/crashers/` (`FUZZ_SEED` picks other inputs).
 # A missing tool that cannot be installed is an error, never a skipped test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -31,3 +34,4 @@ fi
 cargo test --workspace
 cargo build --manifest-path tests/no-std/Cargo.toml --target "$target" --release --target-dir target
 echo "no_std: the paper model's generated controllers build for $target"
+cargo run --release -p liectl-tests --bin fuzz -- --seconds 60 --seed "${FUZZ_SEED:-1}"

@@ -7,6 +7,7 @@
 //! with a 4x4 one.
 
 pub mod chain;
+pub mod fuzz;
 
 liectl_runtime::model!("../examples/flexible_joint.lie");
 liectl_runtime::model!("../examples/flexible_joint_pendulum.lie");
