@@ -39,6 +39,8 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::RefCell;
 use std::fmt;
 use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::Path;
+use std::process::{Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Once, mpsc};
 use std::time::{Duration, Instant};
@@ -567,6 +569,109 @@ impl Runner {
             }
         }
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// One input in a process of its own (`fuzz --check FILE`): what a stack overflow, an
+// allocation past the hard limit or a hang ends, rather than the caller.
+
+/// The exit status of a process whose worker thread was left running (a hang or a memory
+/// overrun): the thread cannot be stopped, only the process ended.
+pub const EXIT_STUCK: i32 = 3;
+
+/// The line `fuzz --check` prints for its input: `ok compiled`, `ok refused`, or
+/// `fail<TAB>class<TAB>signature<TAB>detail`.
+pub fn result_line(result: &Result<Outcome, Failure>) -> String {
+    match result {
+        Ok(Outcome::Compiled) => "ok compiled".into(),
+        Ok(Outcome::Refused) => "ok refused".into(),
+        Err(f) => format!("fail\t{}", f.line()),
+    }
+}
+
+/// Runs `exe --check file` (with `args` before, for the budget) and waits at most `time`
+/// and half a minute more, then kills it. Its result is what it printed, or, if it died
+/// first, how it died.
+pub fn check_in_child(exe: &Path, args: &[String], file: &Path, time: Duration) -> Result<Outcome, Failure> {
+    use std::io::Read;
+    let child = Command::new(exe)
+        .args(args)
+        .arg("--check")
+        .arg(file)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn();
+    let mut child = match child {
+        Ok(child) => child,
+        Err(e) => return Err(Failure::new(Class::Crash, "cannot start", format!("{}: {e}", exe.display()))),
+    };
+    // Both pipes are drained while the child runs, so that it never blocks on a full one.
+    let drain = |pipe: Option<Box<dyn Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut text = Vec::new();
+            if let Some(mut pipe) = pipe {
+                // A read error leaves what was read so far.
+                let _ = pipe.read_to_end(&mut text);
+            }
+            String::from_utf8_lossy(&text).into_owned()
+        })
+    };
+    let stdout = drain(child.stdout.take().map(|p| Box::new(p) as Box<dyn Read + Send>));
+    let stderr = drain(child.stderr.take().map(|p| Box::new(p) as Box<dyn Read + Send>));
+    let limit = Instant::now() + time + Duration::from_secs(30);
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break Some(status),
+            Ok(None) if Instant::now() > limit => {
+                // It did not stop itself at its own time budget: a hang all the same.
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+            Err(_) => break None,
+        }
+    };
+    let (stdout, stderr) = (stdout.join().unwrap_or_default(), stderr.join().unwrap_or_default());
+    match status {
+        Some(status) => child_result(status, &stdout, &stderr),
+        None => Err(Failure::new(Class::Hang, "hang", "the check process did not end; killed")),
+    }
+}
+
+/// How a `fuzz --check` process's input ended, from what it printed and how it exited:
+/// its own verdict, or, if it died before giving one, the way it died.
+pub fn child_result(status: ExitStatus, stdout: &str, stderr: &str) -> Result<Outcome, Failure> {
+    match stdout.lines().next() {
+        Some("ok compiled") => Ok(Outcome::Compiled),
+        Some("ok refused") => Ok(Outcome::Refused),
+        Some(line) if line.starts_with("fail\t") => {
+            Err(Failure::parse(&line["fail\t".len()..]).unwrap_or_else(|| died(status, stderr)))
+        }
+        _ => Err(died(status, stderr)),
+    }
+}
+
+/// The failure of a process that died without saying how its input ended: a stack
+/// overflow and an allocation refused past the hard limit are told apart by what Rust
+/// printed before aborting.
+pub fn died(status: ExitStatus, stderr: &str) -> Failure {
+    let last = stderr.lines().rfind(|l| !l.trim().is_empty()).unwrap_or("").to_string();
+    if stderr.contains("has overflowed its stack") {
+        return Failure::new(Class::Crash, "stack overflow", last);
+    }
+    if stderr.contains("memory allocation of") {
+        return Failure::new(Class::Memory, "memory", format!("past the hard limit: {last}"));
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        if let Some(signal) = status.signal() {
+            return Failure::new(Class::Crash, format!("signal {signal}"), last);
+        }
+    }
+    Failure::new(Class::Crash, format!("exit {}", status.code().unwrap_or(-1)), last)
 }
 
 fn memory_failure(bytes: usize, budget: usize) -> Failure {

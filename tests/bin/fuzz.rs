@@ -11,9 +11,11 @@
 //! `tests/fuzz/crashers/`); the first inputs are those files themselves, unmutated. Input
 //! `i` is a function of the seed (default 1) and `i` alone. Each runs through
 //! [`liectl_tests::fuzz::pipeline`] on a [`Runner`]; each failure whose class and signature
-//! are new is minimized and written to `DIR/<class>-<hash>.lie`. At the end, a summary: the
-//! inputs run, per second, and the failures by class. The exit status is 1 if any input
-//! failed, 0 if none did, 2 for a bad command line.
+//! are new is minimized and written to `DIR/<class>-<hash>.lie` (`--keep-all DIR2` also
+//! writes every failing input as found). The S seconds include checking the crashers
+//! already kept; the minimization of a failure found near the end may run past them. At
+//! the end, a summary: the inputs run, per second, and the failures by class. The exit
+//! status is 1 if any input failed, 0 if none did, 2 for a bad command line.
 //!
 //! The process that runs the inputs is a child of the one started: a stack overflow or an
 //! allocation past the hard memory limit ends a process, and a hung input leaves a thread
@@ -28,11 +30,13 @@
 //! error); `fuzz --print I [--seed N]` prints input `I` (of the files as they are now).
 
 use liectl_tests::fuzz::minimize::minimize;
-use liectl_tests::fuzz::mutate::{Rng, mutate};
-use liectl_tests::fuzz::{self, Budget, Class, CountingAllocator, Failure, Outcome, Runner};
+use liectl_tests::fuzz::mutate::{Rng, Settings, mutate};
+// A child that stops at an input that hung or overran the memory budget (its thread
+// cannot be stopped) exits with `EXIT_STUCK`; `fatal` in the run directory says which.
+use liectl_tests::fuzz::{self, Budget, Class, CountingAllocator, EXIT_STUCK, Failure, Outcome, Runner};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitStatus, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 #[global_allocator]
@@ -48,10 +52,6 @@ const MINIMIZE_IN_PROCESS: Duration = Duration::from_secs(60);
 /// A fatal failure's minimization takes what is left of the run, within these bounds.
 const MINIMIZE_FATAL: (Duration, Duration) = (Duration::from_secs(30), Duration::from_secs(120));
 
-/// The exit status of a child that stopped at an input that hung or overran the memory
-/// budget (its thread cannot be stopped); `fatal` in the run directory says which.
-const EXIT_STUCK: i32 = 3;
-
 const PROGRESS_EVERY: Duration = Duration::from_secs(10);
 const STATS_EVERY: Duration = Duration::from_secs(1);
 
@@ -61,7 +61,7 @@ fn main() {
         Ok(options) => options,
         Err(message) => {
             eprintln!("fuzz: {message}");
-            eprintln!("usage: fuzz --seconds S [--seed N] [--out DIR]");
+            eprintln!("usage: fuzz --seconds S [--seed N] [--out DIR] [--keep-all DIR]");
             eprintln!("       fuzz --check FILE [--explain]");
             eprintln!("       fuzz --print I [--seed N]");
             std::process::exit(2);
@@ -73,7 +73,7 @@ fn main() {
         Mode::Check(path) => check_file(&options, path),
         Mode::Print(index) => {
             let pool = Pool::load(&pool_paths(&options.out));
-            print!("{}", pool.input(options.seed, *index));
+            print!("{}", pool.input(options.seed, *index, options.bombs));
             0
         }
     };
@@ -83,18 +83,24 @@ fn main() {
 // ---------------------------------------------------------------------------------------
 // The command line.
 
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 struct Options {
     mode: Mode,
     seconds: f64,
     seed: u64,
     out: PathBuf,
+    /// `--keep-all DIR`: every failing input as found, not only the first of each
+    /// signature (for triage).
+    keep_all: Option<PathBuf>,
+    /// `--no-bombs`: no [`BOMBS`](liectl_tests::fuzz::mutate::BOMBS) (what the parent tells
+    /// its child while a kept hang still hangs).
+    bombs: bool,
     budget: Budget,
     /// `--check --explain`: print a refused input's diagnostics.
     explain: bool,
 }
 
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 enum Mode {
     Fuzz,
     /// The child: inputs from `start` on, until the Unix time `until` (milliseconds).
@@ -114,6 +120,8 @@ impl Options {
             seconds: f64::NAN,
             seed: 1,
             out: workspace().join("tests/fuzz/crashers"),
+            keep_all: None,
+            bombs: true,
             budget: Budget::default(),
             explain: false,
         };
@@ -133,6 +141,8 @@ impl Options {
                 }
                 "--seed" => options.seed = number(value("a number")?)?,
                 "--out" => options.out = PathBuf::from(value("a directory")?),
+                "--keep-all" => options.keep_all = Some(PathBuf::from(value("a directory")?)),
+                "--no-bombs" => options.bombs = false,
                 "--time-ms" => options.budget.time = Duration::from_millis(number(value("milliseconds")?)?),
                 "--memory-mib" => options.budget.memory = (number(value("MiB")?)? as usize) << 20,
                 "--check" => options.mode = Mode::Check(PathBuf::from(value("a file")?)),
@@ -156,16 +166,21 @@ impl Options {
     /// The arguments a child process needs to run with the same seed and budget (and
     /// `time` for the time budget).
     fn child_args(&self, time: Duration) -> Vec<String> {
-        vec![
-            "--seed".into(),
-            self.seed.to_string(),
-            "--out".into(),
-            self.out.display().to_string(),
-            "--time-ms".into(),
-            time.as_millis().to_string(),
-            "--memory-mib".into(),
-            (self.budget.memory >> 20).to_string(),
-        ]
+        let keep_all = self.keep_all.iter().flat_map(|d| ["--keep-all".to_string(), d.display().to_string()]);
+        let bombs = (!self.bombs).then(|| "--no-bombs".to_string());
+        keep_all
+            .chain(bombs)
+            .chain([
+                "--seed".into(),
+                self.seed.to_string(),
+                "--out".into(),
+                self.out.display().to_string(),
+                "--time-ms".into(),
+                time.as_millis().to_string(),
+                "--memory-mib".into(),
+                (self.budget.memory >> 20).to_string(),
+            ])
+            .collect()
     }
 }
 
@@ -251,8 +266,9 @@ impl Pool {
         pool
     }
 
-    /// Input `index`: a pool file as it is, for the first ones, then mutants.
-    fn input(&self, seed: u64, index: u64) -> String {
+    /// Input `index`: a pool file as it is, for the first ones, then mutants (with the
+    /// [`BOMBS`](liectl_tests::fuzz::mutate::BOMBS) if `bombs`).
+    fn input(&self, seed: u64, index: u64, bombs: bool) -> String {
         if (index as usize) < self.plain {
             return String::from_utf8_lossy(&self.texts[index as usize]).into_owned();
         }
@@ -260,8 +276,8 @@ impl Pool {
         let from = if self.models > 0 && rng.below(5) < 4 { self.models } else { self.texts.len() };
         let mut bytes = self.texts[rng.below(from)].clone();
         let donors: Vec<&[u8]> = self.texts.iter().map(Vec::as_slice).collect();
-        let max_len = MAX_LEN.max(bytes.len());
-        mutate(&mut rng, &mut bytes, &donors, max_len);
+        let settings = Settings { donors: &donors, max_len: MAX_LEN.max(bytes.len()), bombs };
+        mutate(&mut rng, &mut bytes, &settings);
         String::from_utf8_lossy(&bytes).into_owned()
     }
 }
@@ -404,12 +420,15 @@ fn work(options: &Options, run: &Path, start: u64, until: u64) -> i32 {
     };
     let mut index = start;
     while unix_ms() < until {
-        let text = pool.input(options.seed, index);
+        let text = pool.input(options.seed, index, options.bombs);
         write_current(run, index, &text);
         let result = runner.run(&text);
         stats.count(&result);
         stats.next = index + 1;
         if let Err(failure) = result {
+            if let Some(dir) = &options.keep_all {
+                save(dir, failure.class, &text);
+            }
             if !runner.usable() {
                 return stuck(run, &stats, &failure);
             }
@@ -512,23 +531,19 @@ fn check_file(options: &Options, path: &Path) -> i32 {
         }
     };
     let mut runner = Runner::new(options.budget);
-    match runner.run(&text) {
-        Ok(Outcome::Compiled) => println!("ok compiled"),
-        Ok(Outcome::Refused) => {
-            println!("ok refused");
-            if options.explain {
-                let file = liectl_dsl::source::SourceFile::new(fuzz::SOURCE_NAME, text.as_str());
-                if let Err(diags) = liectl_dsl::compile(&file, &Default::default()) {
-                    eprint!("{}", liectl_dsl::diag::render_plain(&file, diags.iter()));
-                }
-            }
-        }
-        Err(f) => {
-            println!("fail\t{}", f.line());
-            return if runner.usable() { 1 } else { EXIT_STUCK };
+    let result = runner.run(&text);
+    println!("{}", fuzz::result_line(&result));
+    if options.explain && result == Ok(Outcome::Refused) {
+        let file = liectl_dsl::source::SourceFile::new(fuzz::SOURCE_NAME, text.as_str());
+        if let Err(diags) = liectl_dsl::compile(&file, &Default::default()) {
+            eprint!("{}", liectl_dsl::diag::render_plain(&file, diags.iter()));
         }
     }
-    0
+    match result {
+        Ok(_) => 0,
+        Err(_) if !runner.usable() => EXIT_STUCK,
+        Err(_) => 1,
+    }
 }
 
 /// Runs `text` through `fuzz --check` in a new process: how it ended, including the ways
@@ -538,69 +553,8 @@ fn check_in_child(options: &Options, run: &Path, text: &str, time: Duration) -> 
     if let Err(e) = std::fs::write(&file, text) {
         return Err(Failure::new(Class::Crash, "no candidate file", e.to_string()));
     }
-    let stderr_path = run.join("check.stderr");
-    let stderr = std::fs::File::create(&stderr_path).map(Stdio::from).unwrap_or_else(|_| Stdio::null());
-    let child = Command::new(std::env::current_exe().expect("the fuzzer's own path"))
-        .args(options.child_args(time))
-        .arg("--check")
-        .arg(&file)
-        .stdout(Stdio::piped())
-        .stderr(stderr)
-        .spawn();
-    let mut child = match child {
-        Ok(child) => child,
-        Err(e) => return Err(Failure::new(Class::Crash, "cannot start", e.to_string())),
-    };
-    let limit = Instant::now() + time + Duration::from_secs(30);
-    let status = loop {
-        match child.try_wait() {
-            Ok(Some(status)) => break Some(status),
-            Ok(None) if Instant::now() > limit => {
-                // It did not even stop itself: the process is killed, a hang.
-                let _ = child.kill();
-                let _ = child.wait();
-                break None;
-            }
-            Ok(None) => std::thread::sleep(Duration::from_millis(5)),
-            Err(_) => break None,
-        }
-    };
-    let mut stdout = String::new();
-    if let Some(mut out) = child.stdout.take() {
-        use std::io::Read;
-        let _ = out.read_to_string(&mut stdout);
-    }
-    let Some(status) = status else {
-        return Err(Failure::new(Class::Hang, "hang", "the check process did not end"));
-    };
-    let stderr = std::fs::read_to_string(&stderr_path).unwrap_or_default();
-    match stdout.lines().next() {
-        Some("ok compiled") => Ok(Outcome::Compiled),
-        Some("ok refused") => Ok(Outcome::Refused),
-        Some(line) if line.starts_with("fail\t") => {
-            Err(Failure::parse(&line["fail\t".len()..]).unwrap_or_else(|| died(status, &stderr)))
-        }
-        _ => Err(died(status, &stderr)),
-    }
-}
-
-/// The failure of a process that died without saying how it ended.
-fn died(status: ExitStatus, stderr: &str) -> Failure {
-    let last = stderr.lines().rfind(|l| !l.trim().is_empty()).unwrap_or("").to_string();
-    if stderr.contains("has overflowed its stack") {
-        return Failure::new(Class::Crash, "stack overflow", last);
-    }
-    if stderr.contains("memory allocation of") {
-        return Failure::new(Class::Memory, "memory", format!("past the hard limit: {last}"));
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::process::ExitStatusExt;
-        if let Some(signal) = status.signal() {
-            return Failure::new(Class::Crash, format!("signal {signal}"), last);
-        }
-    }
-    Failure::new(Class::Crash, format!("exit {}", status.code().unwrap_or(-1)), last)
+    let exe = std::env::current_exe().expect("the fuzzer's own path");
+    fuzz::check_in_child(&exe, &options.child_args(time), &file, time)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -609,9 +563,11 @@ fn died(status: ExitStatus, stderr: &str) -> Failure {
 fn supervise(options: &Options) -> i32 {
     let started = Instant::now();
     let deadline = unix_ms() + (options.seconds * 1000.0) as u64;
-    if let Err(e) = std::fs::create_dir_all(&options.out) {
-        eprintln!("fuzz: cannot create {}: {e}", options.out.display());
-        return 2;
+    for dir in std::iter::once(&options.out).chain(&options.keep_all) {
+        if let Err(e) = std::fs::create_dir_all(dir) {
+            eprintln!("fuzz: cannot create {}: {e}", dir.display());
+            return 2;
+        }
     }
     // The child writes every input before running it: on a disk filesystem that write
     // (a truncated file rewritten) costs milliseconds, on tmpfs microseconds.
@@ -657,6 +613,13 @@ fn supervise(options: &Options) -> i32 {
     for name in &passing {
         println!("  passes now: {name}");
     }
+    // Each input built to find a hang would find the kept one again, at the whole time
+    // budget's cost.
+    let hangs = still.iter().any(|(_, f)| f.class == Class::Hang);
+    if hangs && options.bombs {
+        println!("  a kept hang still hangs: no inputs built to find one (--no-bombs)");
+    }
+    let options = &Options { bombs: options.bombs && !hangs, ..options.clone() };
 
     let exe = std::env::current_exe().expect("the fuzzer's own path");
     let fuzzing = Instant::now();
@@ -714,13 +677,16 @@ fn supervise(options: &Options) -> i32 {
             Some(f) => f,
             None => {
                 let stderr = std::fs::read_to_string(&stderr_path).unwrap_or_default();
-                let f = died(status, &stderr);
+                let f = fuzz::died(status, &stderr);
                 total.inputs += 1;
                 *total.failed.entry(f.class).or_default() += 1;
                 f
             }
         };
         eprintln!("fuzz: input {index}: {failure}");
+        if let Some(dir) = &options.keep_all {
+            save(dir, failure.class, &text);
+        }
         if read_known(&run).contains(&(failure.class, failure.signature.clone())) {
             continue;
         }

@@ -209,8 +209,19 @@ pub const NUMBERS: &[&str] = &[
     "s",
     "(s + 1)^7",
     "(s + 1e200)^2",
+];
+
+/// Expressions whose cost grows fast with their size (an expansion to degree 40): each
+/// finds a hang today, which costs the whole time budget each time it is found again. So
+/// they are used only while [`Settings::bombs`] (the fuzzer clears it while a kept hang
+/// still hangs), one time in sixteen that a number or an item is.
+pub const BOMBS: &[&str] = &[
     "(s + 1)^30",
+    "(s + 1)^40",
     "(s + 1)^1000",
+    "(x + 1)^40",
+    "controller c : fl { poly = (s + 1)^40 }",
+    "controller c : sta { surface = (s + 2)^30; delta = 1 }",
 ];
 
 /// Binary and unary operators, and the other punctuation.
@@ -324,7 +335,6 @@ pub const ITEMS: &[&str] = &[
     "controller c : pid { on = x; kp = 1; ki = 0/0; kd = 1e400 }",
     "controller c : fl { poly.y1 = s + 1; poly.y2 = s + 2; min_rcond = 0 }",
     "controller c : fl { poly = (s + 1e200)^2 }",
-    "controller c : fl { poly = (s + 1)^40 }",
     "model m",
     "model m \"t\"",
 ];
@@ -379,9 +389,20 @@ pub enum Style {
     Syntax,
 }
 
-/// One mutation of `bytes`, with `donors` (other models) for splicing. The result is at
-/// most `max_len` bytes, as long as the input was.
-pub fn mutate_once(rng: &mut Rng, bytes: &mut Vec<u8>, donors: &[&[u8]], max_len: usize, style: Style) {
+/// What mutations draw from, and what bounds them.
+#[derive(Clone, Copy, Debug)]
+pub struct Settings<'a> {
+    /// Other models, to splice lines from.
+    pub donors: &'a [&'a [u8]],
+    /// No mutation grows a text past this many bytes.
+    pub max_len: usize,
+    /// Whether [`BOMBS`] are among the numbers and items inserted.
+    pub bombs: bool,
+}
+
+/// One mutation of `bytes`, of `style`.
+pub fn mutate_once(rng: &mut Rng, bytes: &mut Vec<u8>, settings: &Settings<'_>, style: Style) {
+    let (donors, max_len, bombs) = (settings.donors, settings.max_len, settings.bombs);
     let toks = tokens(bytes);
     let grow = bytes.len() < max_len;
     if style == Style::Syntax {
@@ -393,7 +414,7 @@ pub fn mutate_once(rng: &mut Rng, bytes: &mut Vec<u8>, donors: &[&[u8]], max_len
             6 => wrap_operand(rng, bytes, &toks),
             7 | 8 => splice_line(rng, bytes, donors),
             9 => {
-                let item = rng.pick(ITEMS).to_string();
+                let item = pick_or_bomb(rng, ITEMS, bombs);
                 insert_line(rng, bytes, item)
             }
             10 => duplicate_line(rng, bytes),
@@ -406,13 +427,13 @@ pub fn mutate_once(rng: &mut Rng, bytes: &mut Vec<u8>, donors: &[&[u8]], max_len
     let inserted = match choice {
         10 => rng.pick(OPERATORS).to_string(),
         11 => rng.pick(BRACKETS).to_string(),
-        12 => rng.pick(NUMBERS).to_string(),
+        12 => pick_or_bomb(rng, NUMBERS, bombs),
         13 => {
             let f = rng.pick(FUNCTIONS);
             if rng.one_in(2) { format!("{f}(") } else { f.to_string() }
         }
         14 => format!(" {} ", rng.pick(KEYWORDS)),
-        15 => rng.pick(ITEMS).to_string(),
+        15 => pick_or_bomb(rng, ITEMS, bombs),
         19 => random_number(rng),
         _ => String::new(),
     };
@@ -435,15 +456,21 @@ pub fn mutate_once(rng: &mut Rng, bytes: &mut Vec<u8>, donors: &[&[u8]], max_len
 
 /// Stacked mutations: two times in five havoc, 1 to 8 of them, fewer more often; else
 /// 1 to 4 that keep the syntax.
-pub fn mutate(rng: &mut Rng, bytes: &mut Vec<u8>, donors: &[&[u8]], max_len: usize) {
+pub fn mutate(rng: &mut Rng, bytes: &mut Vec<u8>, settings: &Settings<'_>) {
     let (style, most) = if rng.below(5) < 2 { (Style::Havoc, 8) } else { (Style::Syntax, 4) };
     let mut count = 1;
     while count < most && rng.one_in(2) {
         count += 1;
     }
     for _ in 0..count {
-        mutate_once(rng, bytes, donors, max_len, style);
+        mutate_once(rng, bytes, settings, style);
     }
+}
+
+/// An entry of `items`, or (with `bombs`) one time in sixteen of [`BOMBS`].
+fn pick_or_bomb(rng: &mut Rng, items: &[&str], bombs: bool) -> String {
+    let from = if bombs && rng.one_in(16) { BOMBS } else { items };
+    rng.pick(from).to_string()
 }
 
 /// Tokens an expression may continue after: names and numbers outside comments.
@@ -768,7 +795,8 @@ mod tests {
         let run = |seed| {
             let mut rng = Rng::for_input(seed, 7);
             let mut bytes = base.clone();
-            mutate(&mut rng, &mut bytes, &[b"param k = 2\n"], 4096);
+            let settings = Settings { donors: &[b"param k = 2\n"], max_len: 4096, bombs: true };
+            mutate(&mut rng, &mut bytes, &settings);
             bytes
         };
         assert_eq!(run(1), run(1));
