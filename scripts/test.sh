@@ -34,4 +34,4 @@ fi
 cargo test --workspace
 cargo build --manifest-path tests/no-std/Cargo.toml --target "$target" --release --target-dir target
 echo "no_std: the paper model's generated controllers build for $target"
-cargo run --release -p liectl-tests --bin fuzz -- --seconds 60 --seed "${FUZZ_SEED:-1}"
+cargo run -p liectl-tests --bin fuzz -- --seconds 60 --seed "${FUZZ_SEED:-1}"
