@@ -142,10 +142,11 @@ pub struct LoopConfig<T, const ENCODERS: usize, const INPUTS: usize> {
 }
 
 impl<T, const ENCODERS: usize, const INPUTS: usize> LoopConfig<T, ENCODERS, INPUTS> {
-    /// `NON_FINITE | SINGULAR | ENCODER_JUMP | DEADLINE_MISSED | HARDWARE`. Saturation is
-    /// normal operation and an estimator's reset is not a fault.
+    /// `NON_FINITE | SINGULAR | ENCODER_JUMP | DEADLINE_MISSED | HARDWARE | BAD_DT`.
+    /// Saturation is normal operation and an estimator's reset is not a fault.
     pub const DEFAULT_TRIP: Status = Status::from_bits(
         Status::NON_FINITE.bits()
+            | Status::BAD_DT.bits()
             | Status::SINGULAR.bits()
             | Status::ENCODER_JUMP.bits()
             | Status::DEADLINE_MISSED.bits()

@@ -82,6 +82,20 @@ pub fn all_finite<T: Real>(values: &[T]) -> bool {
     values.iter().fold(T::ZERO, |sum, &v| sum + (v - v)) == T::ZERO
 }
 
+/// The longest sample time a step accepts, in seconds: a longer `dt` is a clock fault
+/// (a timestamp that jumped), not a sample.
+pub const MAX_DT: f64 = 1e3;
+
+/// What is wrong with a step's inputs: [`Status::NON_FINITE`] for a state or reference
+/// entry that is NaN or infinite, [`Status::BAD_DT`] for a sample time outside
+/// (0, [`MAX_DT`]]. Empty when the step may run.
+pub fn input_faults<T: Real>(x: &[T], reference: &[T], dt: T) -> Status {
+    let mut status = Status::empty();
+    status.set_if(Status::NON_FINITE, !(all_finite(x) && all_finite(reference)));
+    status.set_if(Status::BAD_DT, !(dt > T::ZERO && dt <= T::from_f64(MAX_DT)));
+    status
+}
+
 /// The safe output, with `flag` set.
 pub fn fault<T: Real>(limits: Limits<T>, flag: Status) -> Output<T> {
     let safe = limits.safe();
@@ -122,16 +136,43 @@ pub fn twisting_term<T: Real>(sigma: T, a: T, nu: T) -> T {
     nu - a * math::sqrt(sigma.abs()) * math::sign(sigma)
 }
 
-/// Integrates `state' = rate` over `dt` (forward Euler), unless that would drive a
-/// saturated output further into saturation: `sensitivity` is d u / d state, so the
-/// increment moves the unsaturated output by `sensitivity * rate * dt`. This is
-/// conditional integration, the anti-windup rule of every generated controller.
+/// Integrates `state' = rate` over `dt` (forward Euler), with the anti-windup rule of
+/// every generated controller. `sensitivity` is d u / d state, so the increment moves the
+/// unsaturated output by `sensitivity * rate * dt`:
+/// - conditional integration: no increment that drives a saturated output further into
+///   saturation;
+/// - no increment while the output is beyond its limits by more than their span: nothing
+///   the state did explains such a sample (an outlier measurement does);
+/// - the state's own part of the output, `sensitivity * state`, is kept within the span,
+///   what the input can use, so it unwinds within a few samples once the cause is gone.
 pub fn integrate<T: Real>(state: &mut T, rate: T, dt: T, sensitivity: T, output: &Output<T>, limits: Limits<T>) {
-    let push = sensitivity * rate;
-    let winding_up =
-        (output.unsaturated > limits.hi && push > T::ZERO) || (output.unsaturated < limits.lo && push < T::ZERO);
-    if !winding_up {
-        *state += rate * dt;
+    integrate_channels(state, rate, dt, [(sensitivity, output.unsaturated, limits)]);
+}
+
+/// [`integrate`] for a state that moves several inputs: `(d u_j / d state, u_j before
+/// saturation, input j's limits)` for each input j.
+fn integrate_channels<T: Real>(
+    state: &mut T,
+    rate: T,
+    dt: T,
+    channels: impl IntoIterator<Item = (T, T, Limits<T>)> + Clone,
+) {
+    let blocked = channels.clone().into_iter().any(|(sensitivity, u, limits)| {
+        let push = sensitivity * rate;
+        let span = limits.hi - limits.lo;
+        let winding_up = (u > limits.hi && push > T::ZERO) || (u < limits.lo && push < T::ZERO);
+        let far = sensitivity != T::ZERO && (u > limits.hi + span || u < limits.lo - span);
+        winding_up || far
+    });
+    if blocked {
+        return;
+    }
+    *state += rate * dt;
+    for (sensitivity, _, limits) in channels {
+        let span = limits.hi - limits.lo;
+        if (sensitivity * *state).abs() > span {
+            *state = math::sign(*state) * span / sensitivity.abs();
+        }
     }
 }
 
@@ -204,6 +245,36 @@ mod tests {
         // A negative sensitivity flips which direction winds up.
         integrate(&mut w, 2.0, 0.1, -1.0, &saturated_high, LIMITS);
         assert!((w - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn an_integral_holds_at_most_the_span_of_the_input() {
+        // Far beyond the limits (more than their span of 48 past them): no sample taken in.
+        let outlier = Output { value: 24.0, unsaturated: 1e300, status: Status::SATURATED };
+        let mut w = 1.0;
+        integrate(&mut w, -1e300, 1e-3, 1.0, &outlier, LIMITS);
+        assert_eq!(w, 1.0);
+        // Unsaturated, a large increment stops where the state's part of u is the span.
+        let fine = Output { value: 0.0, unsaturated: 0.0, status: Status::empty() };
+        integrate(&mut w, 1e6, 1e-3, 0.5, &fine, LIMITS);
+        assert_eq!(w, 96.0, "0.5 * 96 = 48");
+        integrate(&mut w, -1e9, 1e-3, 0.5, &fine, LIMITS);
+        assert_eq!(w, -96.0);
+        // Without limits, no bound.
+        let open = Limits { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
+        integrate(&mut w, 1e9, 1e-3, 0.5, &fine, open);
+        assert_eq!(w, 1e6 - 96.0);
+    }
+
+    #[test]
+    fn sample_times_outside_their_range_are_flagged() {
+        let ok = [0.0, 1.0];
+        assert_eq!(input_faults(&ok, &ok, 1e-3), Status::empty());
+        assert_eq!(input_faults(&ok, &ok, MAX_DT), Status::empty());
+        for dt in [0.0, -1e-3, f64::NAN, f64::INFINITY, 1e9] {
+            assert_eq!(input_faults(&ok, &ok, dt), Status::BAD_DT, "dt = {dt}");
+        }
+        assert_eq!(input_faults(&[f64::NAN], &ok, 0.0), Status::NON_FINITE | Status::BAD_DT);
     }
 }
 
@@ -391,9 +462,9 @@ pub fn solve_and_saturate<T: Real, const M: usize>(
     (out, inverse.inverse)
 }
 
-/// Integrates each `state[i]' = rate[i]` over `dt` (forward Euler), except those whose
-/// increment would drive a saturated input further into saturation: `sensitivity[j][i]` is
-/// d u_j / d state_i. The MIMO form of [`integrate`]'s conditional integration.
+/// Integrates each `state[i]' = rate[i]` over `dt` (forward Euler), with [`integrate`]'s
+/// anti-windup rule over every input the state moves: `sensitivity[j][i]` is
+/// d u_j / d state_i.
 pub fn integrate_all<T: Real, const M: usize>(
     state: &mut [T; M],
     rate: [T; M],
@@ -403,15 +474,8 @@ pub fn integrate_all<T: Real, const M: usize>(
     limits: &[Limits<T>; M],
 ) {
     for i in 0..M {
-        let mut winding_up = false;
-        for j in 0..M {
-            let push = sensitivity[j][i] * rate[i];
-            let (u, l) = (output.unsaturated[j], limits[j]);
-            winding_up |= (u > l.hi && push > T::ZERO) || (u < l.lo && push < T::ZERO);
-        }
-        if !winding_up {
-            state[i] += rate[i] * dt;
-        }
+        let channels = (0..M).map(|j| (sensitivity[j][i], output.unsaturated[j], limits[j]));
+        integrate_channels(&mut state[i], rate[i], dt, channels);
     }
 }
 

@@ -37,8 +37,7 @@ impl Status {
     /// reciprocal condition number was below the controller's `min_rcond`;
     /// the safe output was given.
     pub const SINGULAR: Status = Status(1 << 1);
-    /// A non-finite input or output (NaN, ±inf, or a `dt` that would make
-    /// one) was replaced by a safe value.
+    /// A non-finite input or output (NaN or ±inf) was replaced by a safe value.
     pub const NON_FINITE: Status = Status(1 << 2);
     /// An encoder count changed by more than the configured bound in one
     /// sample.
@@ -50,9 +49,13 @@ impl Status {
     /// A read from or a write to the hardware failed (a data-acquisition card's driver
     /// returned an error); the reading was held, or the write not made.
     pub const HARDWARE: Status = Status(1 << 6);
+    /// The sample time `dt` a step was given is not in (0, [`MAX_DT`](crate::control::MAX_DT)]
+    /// (zero, negative, not finite, or a clock jump): the safe output was given and no
+    /// internal state moved.
+    pub const BAD_DT: Status = Status(1 << 7);
 
     /// Every named flag with its name, in bit order.
-    pub const FLAGS: [(Status, &'static str); 7] = [
+    pub const FLAGS: [(Status, &'static str); 8] = [
         (Status::SATURATED, "SATURATED"),
         (Status::SINGULAR, "SINGULAR"),
         (Status::NON_FINITE, "NON_FINITE"),
@@ -60,9 +63,10 @@ impl Status {
         (Status::DEADLINE_MISSED, "DEADLINE_MISSED"),
         (Status::ESTIMATOR_RESET, "ESTIMATOR_RESET"),
         (Status::HARDWARE, "HARDWARE"),
+        (Status::BAD_DT, "BAD_DT"),
     ];
 
-    const ALL_BITS: u16 = (1 << 7) - 1;
+    const ALL_BITS: u16 = (1 << 8) - 1;
 
     /// The empty set: nothing happened.
     #[inline]
@@ -230,6 +234,6 @@ mod tests {
         assert_eq!(s.to_string(), "SATURATED | NON_FINITE");
         assert_eq!(Status::empty().to_string(), "OK");
         assert_eq!(format!("{:?}", Status::ESTIMATOR_RESET), "Status(ESTIMATOR_RESET)");
-        assert_eq!(Status::all().names().count(), 7);
+        assert_eq!(Status::all().names().count(), 8);
     }
 }

@@ -177,9 +177,10 @@ impl Interpreted {
     /// One control sample, as the generated `step` does it (`u` has one entry per input).
     pub fn step(&mut self, x: &[f64], reference: &[f64], dt: f64, u: &mut [f64]) -> Status {
         let m = self.limits.len();
-        if !(control::all_finite(x) && control::all_finite(reference) && dt.is_finite()) {
+        let faults = control::input_faults(x, reference, dt);
+        if !faults.is_empty() {
             for (i, &limits) in self.limits.iter().enumerate() {
-                let out = control::fault(limits, Status::NON_FINITE);
+                let out = control::fault(limits, faults);
                 self.status = out.status;
                 self.telemetry[i].unsaturated = out.unsaturated;
                 u[i] = out.value;

@@ -167,3 +167,75 @@ fn faults_give_the_safe_output_and_a_flag() {
     assert_eq!(u, [-24.0]);
     assert!(c.status().contains(liectl_runtime::Status::SATURATED));
 }
+
+/// The paper's arm under `name`, from rest to 0.1 rad held (1 ms sampling, RK4 of the
+/// generated plant), with the measurement replaced by `outlier` at sample `at`: the
+/// trajectory of (x, u, integral) per sample.
+fn regulate(name: &str, samples: usize, outlier: Option<(usize, [f64; 4])>) -> Vec<([f64; 4], f64, f64)> {
+    let p = fj::Params::<f64>::default();
+    let mut c = generated(name);
+    let (dt, mut x) = (1e-3, [0.0; 4]);
+    let reference = [0.1, 0.0, 0.0, 0.0, 0.0];
+    let mut out = Vec::with_capacity(samples);
+    for k in 0..samples {
+        let measured = match outlier {
+            Some((at, m)) if at == k => m,
+            _ => x,
+        };
+        let u = c.step(&measured, &reference, dt);
+        let f = |x: &[f64; 4]| fj::dynamics(&p, x, &u);
+        let add = |x: &[f64; 4], d: &[f64; 4], h: f64| core::array::from_fn::<f64, 4, _>(|i| x[i] + h * d[i]);
+        let k1 = f(&x);
+        let k2 = f(&add(&x, &k1, dt / 2.0));
+        let k3 = f(&add(&x, &k2, dt / 2.0));
+        let k4 = f(&add(&x, &k3, dt));
+        x = core::array::from_fn(|i| x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        out.push((x, u[0], c.telemetry().integral));
+    }
+    out
+}
+
+#[test]
+fn one_outlier_sample_does_not_wind_up_the_integrals() {
+    // A measurement of 1e300 in any state for one sample, 1 s into holding 0.1 rad: the
+    // sample gives a saturated input, the integral and twisting states do not take it in,
+    // and the arm is back on the undisturbed trajectory soon after.
+    for name in ["ifl", "ism", "pid"] {
+        let nominal = regulate(name, 3000, None);
+        for i in 0..4 {
+            let mut outlier = [0.0; 4];
+            outlier[i] = 1e300;
+            let hit = regulate(name, 3000, Some((1000, outlier)));
+            let (before, after) = (nominal[1000].2, hit[1000].2);
+            assert!((after - before).abs() <= 1e-3, "{name}, x{i}: the integral went from {before:e} to {after:e}");
+            let worst = (1100..3000).map(|k| (hit[k].0[0] - nominal[k].0[0]).abs()).fold(0.0, f64::max);
+            assert!(worst < 1e-2, "{name}, x{i}: still {worst:e} rad off 100 ms after the outlier");
+            let end = (hit[2999].0[0] - nominal[2999].0[0]).abs();
+            assert!(end < 1e-4, "{name}, x{i}: {end:e} rad off at the end");
+        }
+    }
+}
+
+#[test]
+fn a_bad_sample_time_is_flagged_and_moves_no_state() {
+    use liectl_runtime::Status;
+    let x = [0.05, 0.3, 0.01, -0.2];
+    let reference = [0.1, 0.0, 0.0, 0.0, 0.0];
+    for name in ["fl", "ifl", "sm", "ism", "pid"] {
+        for dt in [0.0, -1e-3, f64::NAN, f64::INFINITY, 1e9] {
+            let mut c = generated(name);
+            for _ in 0..10 {
+                c.step(&x, &reference, 1e-3);
+            }
+            let before = c.telemetry();
+            let u = c.step(&x, &reference, dt);
+            assert_eq!(u, [0.0], "{name}, dt = {dt}: the safe output");
+            assert!(c.status().contains(Status::BAD_DT), "{name}, dt = {dt}: {}", c.status());
+            let after = c.telemetry();
+            assert_eq!((after.integral, after.twisting), (before.integral, before.twisting), "{name}, dt = {dt}");
+            // The next good sample runs as if the bad one had not been.
+            c.step(&x, &reference, 1e-3);
+            assert!(!c.status().contains(Status::BAD_DT));
+        }
+    }
+}

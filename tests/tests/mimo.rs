@@ -278,3 +278,22 @@ fn f32_two_link_steps_agree_with_f64() {
     }
     eprintln!("two-link fl f32 vs f64: worst relative difference {worst:e}");
 }
+
+#[test]
+fn a_bad_sample_time_stops_a_mimo_step_and_its_interpreter() {
+    let (x, r) = arm_sample(&mut Rng(9));
+    let compiled = compiled("../examples/two_link_flexible_arm.lie");
+    for dt in [0.0, -1e-3, f64::NAN, 1e9] {
+        let mut ifl = arm::Ifl::new(arm::Params::<f64>::default());
+        ifl.step(&x, &r, 1e-3);
+        let before = ifl.telemetries();
+        assert_eq!(ifl.step(&x, &r, dt), [0.0, 0.0]);
+        assert_eq!(ifl.status(), Status::BAD_DT, "dt = {dt}");
+        let after = ifl.telemetries();
+        assert!(before.iter().zip(&after).all(|(b, a)| b.integral == a.integral), "dt = {dt}: the integrals moved");
+        let mut interpreted = Interpreted::new(&compiled, "ifl").unwrap();
+        let mut u = [1.0; 2];
+        assert_eq!(interpreted.step(&x, &r, dt, &mut u), Status::BAD_DT, "dt = {dt}");
+        assert_eq!(u, [0.0, 0.0]);
+    }
+}

@@ -110,7 +110,7 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
             },
             quote!(let limits: [::liectl_runtime::Limits<T>; INPUTS] = ::core::array::from_fn(limits::<T>);),
             quote! {
-                let out = ::liectl_runtime::control::fault_all(limits, ::liectl_runtime::Status::NON_FINITE);
+                let out = ::liectl_runtime::control::fault_all(limits, faults);
                 self.status = out.status;
                 self.rcond = out.rcond;
                 for (t, &u) in self.telemetry.iter_mut().zip(&out.unsaturated) {
@@ -141,7 +141,7 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
             },
             quote!(let limits = limits::<T>(0);),
             quote! {
-                let out = ::liectl_runtime::control::fault(limits, ::liectl_runtime::Status::NON_FINITE);
+                let out = ::liectl_runtime::control::fault(limits, faults);
                 self.status = out.status;
                 self.telemetry.unsaturated = out.unsaturated;
                 return [out.value];
@@ -205,10 +205,8 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
             /// One control sample (see the type's documentation for the law).
             pub fn step(&mut self, x: &[T; STATES], reference: &[T; REF_LEN], dt: T) -> [T; INPUTS] {
                 #limits
-                if !(::liectl_runtime::control::all_finite(x)
-                    && ::liectl_runtime::control::all_finite(reference)
-                    && dt.is_finite())
-                {
+                let faults = ::liectl_runtime::control::input_faults(x, reference, dt);
+                if !faults.is_empty() {
                     #fault
                 }
                 let p = &self.params;
