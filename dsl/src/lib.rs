@@ -35,6 +35,7 @@ pub mod sym;
 pub mod syntax;
 pub mod synth;
 pub mod zero_dynamics;
+mod zero_test;
 
 use diag::{Diagnostic, Diagnostics};
 use source::SourceFile;

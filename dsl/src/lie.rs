@@ -4,19 +4,22 @@
 //! For x' = f(x) + sum_j g_j(x) u_j and an output h, L_f φ = ∇φ · f and L_gj φ = ∇φ · g_j.
 //! The relative degree r of h is the first k with some L_gj L_f^(k-1) h not identically
 //! zero: then h^(r) = L_f^r h + sum_j (L_gj L_f^(r-1) h) u_j. "Identically zero" is
-//! decided symbolically (the canonical form is 0) and confirmed by evaluation at random
-//! states; a symbolic non-zero that evaluates to zero everywhere sampled is treated as
-//! zero, with a warning, since the simplifier does not know every identity.
+//! decided symbolically (the canonical form is 0), else by evaluation at random states
+//! ([`crate::zero_test`]): a symbolic non-zero that evaluates to zero everywhere sampled,
+//! for generic parameter values too, is treated as zero, with a warning, since the
+//! simplifier does not know every identity. A term that exists but that the parameter
+//! values in force remove is a warning naming them (a 0), or an error where it overflows
+//! or is lost to rounding (a mass of 1e-30 to a high power, an inertia of 1e30).
 
 use crate::diag::{Diagnostic, Diagnostics};
 use crate::model::Model;
 use crate::phases::Phases;
 use crate::sym::cost::{Context, EXPAND_BUDGET, EXPAND_LIMIT, FACTOR_LIMIT};
 use crate::sym::{ExprId, Exprs, Node, Program, SymbolId};
+use crate::zero_dynamics::short;
+use crate::zero_test::{self, Verdict, ZeroTest};
 use std::time::Instant;
 
-/// How many random states confirm an identically-zero decision.
-const ZERO_CHECK_POINTS: usize = 48;
 /// How many points the search for a vanishing decoupling term evaluates.
 const SEARCH_POINTS: usize = 4096;
 /// The half-width of the interval searched for a state with no declared or given range.
@@ -100,8 +103,9 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics, ph
     // the decoupling matrix; each form is chosen for what it shares with those before.
     let start = Instant::now();
     let mut context = Context::new(&model.state_symbols());
+    let mut zero_test = ZeroTest::new(model, &values, &search_box, &mut rng);
     for index in 0..model.outputs.len() {
-        match analyze_output(model, &f, &g, index, &values, &search_box, &mut rng, &mut context, diags) {
+        match analyze_output(model, &f, &g, index, &mut zero_test, &mut context, diags) {
             Some(o) => outputs.push(o),
             None => failed = true,
         }
@@ -268,15 +272,12 @@ pub fn nominal_fields(model: &mut Model) -> (Vec<ExprId>, Vec<Vec<ExprId>>) {
     (f, g)
 }
 
-#[allow(clippy::too_many_arguments)]
 fn analyze_output(
     model: &mut Model,
     f: &[ExprId],
     g: &[Vec<ExprId>],
     index: usize,
-    values: &[f64],
-    search_box: &[(f64, f64, BoxSource)],
-    rng: &mut Rng,
+    zero_test: &mut ZeroTest,
     context: &mut Context,
     diags: &mut Diagnostics,
 ) -> Option<OutputAnalysis> {
@@ -303,23 +304,23 @@ fn analyze_output(
                 *e = expanded;
                 continue;
             }
-            if numerically_zero(&model.exprs, *e, values, &states, search_box, rng) {
-                let output = &model.outputs[index];
-                diags.push(
-                    Diagnostic::warning(format!(
-                        "L_{} L_f^{} {} does not simplify to zero, but is zero at every state sampled",
-                        model.inputs[j].name,
-                        k - 1,
-                        output.name
-                    ))
-                    .at(output.span, "treated as identically zero")
-                    .note(format!("the expression is {}", model.exprs.print_brief(*e, MESSAGE_NODES)))
-                    .note(format!("checked at {ZERO_CHECK_POINTS} random states with the file's parameter values")),
-                );
-                *e = model.exprs.zero();
-                continue;
+            let term = Term { output: index, input: j, order: k - 1 };
+            match zero_test.verdict(model, *e) {
+                Verdict::Nonzero => reached = true,
+                Verdict::Zero => {
+                    diags.push(term.zero_everywhere(model, *e));
+                    *e = model.exprs.zero();
+                }
+                Verdict::Degenerate { overflow, culprits } => {
+                    let diagnostic = term.degenerate(model, overflow, &culprits, zero_test.values());
+                    let fatal = diagnostic.is_error();
+                    diags.push(diagnostic);
+                    if fatal {
+                        return None;
+                    }
+                    *e = model.exprs.zero();
+                }
             }
-            reached = true;
         }
         lf.push(next);
         if reached {
@@ -340,38 +341,68 @@ fn analyze_output(
     None
 }
 
-/// Whether `e` is zero (to rounding) at random states in the search box.
-fn numerically_zero(
-    exprs: &Exprs,
-    e: ExprId,
-    values: &[f64],
-    states: &[SymbolId],
-    search_box: &[(f64, f64, BoxSource)],
-    rng: &mut Rng,
-) -> bool {
-    let terms: Vec<ExprId> = match exprs.node(e) {
-        Node::Add(ts) => ts.to_vec(),
-        _ => vec![e],
-    };
-    let program = Program::build(exprs, &terms);
-    let mut point = values.to_vec();
-    let mut out = vec![0.0; terms.len()];
-    let mut temps = Vec::new();
-    for _ in 0..ZERO_CHECK_POINTS {
-        for (&s, &(lo, hi, _)) in states.iter().zip(search_box) {
-            point[s.0 as usize] = lo + (hi - lo) * rng.next();
+/// L_(input) L_f^(order) of an output: a term the zero test has a verdict on.
+struct Term {
+    output: usize,
+    input: usize,
+    order: usize,
+}
+
+impl Term {
+    fn name(&self, model: &Model) -> String {
+        format!("L_{} L_f^{} {}", model.inputs[self.input].name, self.order, model.outputs[self.output].name)
+    }
+
+    /// warning: the term does not simplify to zero, but is zero wherever sampled.
+    fn zero_everywhere(&self, model: &Model, e: ExprId) -> Diagnostic {
+        Diagnostic::warning(format!(
+            "{} does not simplify to zero, but is zero at every state sampled",
+            self.name(model)
+        ))
+        .at(model.outputs[self.output].span, "treated as identically zero")
+        .note(format!("the expression is {}", model.exprs.print_brief(e, MESSAGE_NODES)))
+        .note(format!(
+            "checked at {} random states, with the parameter values in force and with others near them",
+            zero_test::POINTS
+        ))
+    }
+
+    /// The term exists, but the parameter values in force make it vanish or overflow:
+    /// an error if it overflows or is lost to rounding (a culprit with a value other than
+    /// 0), a warning if values of 0 remove it (the relative degree found then holds for
+    /// these values only).
+    fn degenerate(&self, model: &Model, overflow: bool, culprits: &[usize], values: &[f64]) -> Diagnostic {
+        let value = |i: usize| values[model.params[i].symbol.0 as usize];
+        let named: Vec<String> =
+            culprits.iter().map(|&i| format!("`{} = {}`", model.params[i].name, short(value(i)))).collect();
+        let rounding = culprits.iter().any(|&i| value(i) != 0.0);
+        let (what, fatal) = match (overflow, rounding) {
+            (true, _) => ("is not finite at any state sampled", true),
+            (false, true) => ("is lost to rounding at every state sampled", true),
+            (false, false) => ("is zero at every state sampled", false),
+        };
+        let message =
+            format!("{} is not identically zero, but with the parameter values in force it {what}", self.name(model));
+        let output = &model.outputs[self.output];
+        let mut d = if fatal {
+            Diagnostic::error(message).at(output.span, "no relative degree can be decided with these values")
+        } else {
+            Diagnostic::warning(message).at(output.span, "treated as zero for these values")
+        };
+        for &i in culprits {
+            d = d.also(model.params[i].span, format!("`{} = {}`", model.params[i].name, short(value(i))));
         }
-        program.eval_into(&point, &mut temps, &mut out);
-        let sum: f64 = out.iter().sum();
-        let scale: f64 = out.iter().map(|v| v.abs()).sum();
-        if !sum.is_finite() {
-            continue;
-        }
-        if sum.abs() > 1e-9 * scale.max(f64::MIN_POSITIVE) {
-            return false;
+        d = match named.len() {
+            0 => d.note("no single parameter does it; the values together do"),
+            1 => d.note(format!("{} does it: with a value near 1 instead, the term is nonzero", named[0])),
+            _ => d.note(format!("{} each do it: with a value near 1 instead, the term is nonzero", named.join(", "))),
+        };
+        if fatal {
+            d.help("give parameters values of the model's own scale (SI units, say), or check `--param`")
+        } else {
+            d.note("the relative degree found from here holds for these values only, not for values near them")
         }
     }
-    true
 }
 
 /// How many random states the rank of the decoupling matrix is taken at.
@@ -656,11 +687,12 @@ fn is_angle(model: &Model, s: SymbolId) -> bool {
 }
 
 /// A small deterministic generator (xorshift*), so analyses are repeatable.
-struct Rng(u64);
+#[derive(Debug)]
+pub(crate) struct Rng(pub(crate) u64);
 
 impl Rng {
     /// Uniform in [0, 1).
-    fn next(&mut self) -> f64 {
+    pub(crate) fn next(&mut self) -> f64 {
         self.0 ^= self.0 >> 12;
         self.0 ^= self.0 << 25;
         self.0 ^= self.0 >> 27;

@@ -250,16 +250,18 @@ pub fn linearized(
     with(Verdict::Eigenvalues { values, stability })
 }
 
-/// `-1`, `0.25`, `1.2346e-7`: four significant digits, trailing zeros dropped.
+/// `-1`, `0.25`, `1.2346e-7`, `1e30`: four decimals, trailing zeros dropped.
 pub(crate) fn short(v: f64) -> String {
     if v == 0.0 {
         return "0".into();
     }
-    let text = if (1e-3..1e6).contains(&v.abs()) { format!("{v:.4}") } else { format!("{v:.4e}") };
-    if text.contains('e') {
-        return text;
+    let trim = |digits: &str| digits.trim_end_matches('0').trim_end_matches('.').to_string();
+    if (1e-3..1e6).contains(&v.abs()) {
+        return trim(&format!("{v:.4}"));
     }
-    text.trim_end_matches('0').trim_end_matches('.').to_string()
+    let text = format!("{v:.4e}");
+    let (mantissa, exponent) = text.split_once('e').unwrap_or((&text, "0"));
+    format!("{}e{exponent}", trim(mantissa))
 }
 
 /// `-2`, `8.1014i`, `-1 - 3i`.

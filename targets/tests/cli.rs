@@ -320,3 +320,20 @@ fn a_byte_order_mark_is_accepted() {
     assert!(err.contains("bom.lie:25:8"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_parameter_value_that_removes_the_input_is_named() {
+    let path = example("flexible_joint.lie");
+    let out = liectl(&["inspect", path.to_str().unwrap(), "--param", "Ja=0"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains(
+            "error: L_V L_f^3 y is not identically zero, but with the parameter values in force it is not finite"
+        ),
+        "{err}"
+    );
+    assert!(err.contains("`Ja = 0` does it"), "{err}");
+    assert!(err.contains("flexible_joint.lie:26:8"), "{err}");
+    assert!(!err.contains("no input reaches"), "{err}");
+}

@@ -59,7 +59,7 @@ impl Lowerer<'_> {
                 Diagnostic::error("this constant cannot be held exactly")
                     .at(e.span, format!("its value, about {:.4e}, needs more than 128-bit integers", n.to_f64()))
                     .note("liectl keeps every number as an exact fraction of 128-bit integers: magnitudes from about 1e-38 to 1.7e38, and 38 significant digits")
-                    .help("rescale the model's units, or make the value a `param`"),
+                    .help("rescale the model's units, so that its values are of their own scale"),
             );
             return self.exprs.zero();
         }
