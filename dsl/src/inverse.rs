@@ -19,6 +19,7 @@
 //! (`tests/models/three_inputs.lie`); an entry d does not divide stays over d, and `ir`
 //! emits whichever of A and A^-1 costs less per step.
 
+use crate::sym::cost::EXPAND_BUDGET;
 use crate::sym::{ExprId, Exprs, Node, SymbolId};
 use std::collections::HashMap;
 
@@ -112,7 +113,7 @@ type Monomial = Vec<(ExprId, i64)>;
 /// of a varying factor (not a polynomial).
 fn polynomial(exprs: &mut Exprs, e: ExprId, fixed: &[SymbolId]) -> Option<Vec<(Monomial, ExprId)>> {
     let mut out = Vec::new();
-    for (v, c) in groups(exprs, e, fixed) {
+    for (v, c) in groups(exprs, e, fixed)? {
         let factors: Vec<ExprId> = match exprs.node(v) {
             Node::Mul(fs) => fs.to_vec(),
             Node::Num(_) => Vec::new(),
@@ -222,13 +223,13 @@ fn exact_quotient(exprs: &mut Exprs, p: ExprId, d: ExprId, fixed: &[SymbolId]) -
                 None => next.push((product, term)),
             }
         }
-        remainder = next
-            .into_iter()
-            .filter_map(|(m, c)| {
-                let c = exprs.expand(c);
-                (!exprs.is_zero(c)).then_some((m, c))
-            })
-            .collect();
+        remainder = Vec::with_capacity(next.len());
+        for (m, c) in next {
+            let c = expanded(exprs, c)?;
+            if !exprs.is_zero(c) {
+                remainder.push((m, c));
+            }
+        }
         quotient = quotient.into_iter().map(|(m, c)| (m, exprs.mul2(lead_c, c))).collect();
         match quotient.iter_mut().find(|(x, _)| *x == t) {
             Some(entry) => entry.1 = exprs.add2(entry.1, top_c),
@@ -284,8 +285,8 @@ fn common_denominators(exprs: &Exprs, a: &[Vec<ExprId>], fixed: &[SymbolId]) -> 
 /// parts, and every other group must have the same ratio (checked by expanding the cross
 /// products' difference to zero).
 fn fixed_ratio(exprs: &mut Exprs, num: ExprId, den: ExprId, fixed: &[SymbolId]) -> Option<ExprId> {
-    let num = groups(exprs, num, fixed);
-    let den = groups(exprs, den, fixed);
+    let num = groups(exprs, num, fixed)?;
+    let den = groups(exprs, den, fixed)?;
     if num.len() != den.len() {
         return None;
     }
@@ -296,7 +297,7 @@ fn fixed_ratio(exprs: &mut Exprs, num: ExprId, den: ExprId, fixed: &[SymbolId]) 
         let p = exprs.mul2(num_v, den0);
         let q = exprs.mul2(num0, den_v);
         let difference = exprs.sub(p, q);
-        let difference = exprs.expand(difference);
+        let difference = expanded(exprs, difference)?;
         if !exprs.is_zero(difference) {
             return None;
         }
@@ -306,10 +307,16 @@ fn fixed_ratio(exprs: &mut Exprs, num: ExprId, den: ExprId, fixed: &[SymbolId]) 
     Some(exprs.div(num0, den0))
 }
 
+/// `e` expanded within the budget of [`EXPAND_BUDGET`] new nodes (`None` beyond: no
+/// closed form is found through it).
+fn expanded(exprs: &mut Exprs, e: ExprId) -> Option<ExprId> {
+    exprs.expand_within(e, EXPAND_BUDGET)
+}
+
 /// `e` expanded, as (varying part, sum of the fixed parts of its terms), in the order
-/// the varying parts first appear.
-fn groups(exprs: &mut Exprs, e: ExprId, fixed: &[SymbolId]) -> Vec<(ExprId, ExprId)> {
-    let expanded = exprs.expand(e);
+/// the varying parts first appear; `None` if the expansion is over budget.
+fn groups(exprs: &mut Exprs, e: ExprId, fixed: &[SymbolId]) -> Option<Vec<(ExprId, ExprId)>> {
+    let expanded = expanded(exprs, e)?;
     let terms: Vec<ExprId> = match exprs.node(expanded) {
         Node::Add(ts) => ts.to_vec(),
         _ => vec![expanded],
@@ -330,5 +337,5 @@ fn groups(exprs: &mut Exprs, e: ExprId, fixed: &[SymbolId]) -> Vec<(ExprId, Expr
         }
         parts.entry(v).or_default().push(c);
     }
-    order.into_iter().map(|v| (v, exprs.add(&parts[&v]))).collect()
+    Some(order.into_iter().map(|v| (v, exprs.add(&parts[&v]))).collect())
 }

@@ -346,11 +346,16 @@ fn lower_controller(
                     terms.push(ex.neg(t));
                 }
                 let sum = ex.add(&terms);
-                if ex.tree_size(sum) > crate::sym::cost::EXPAND_LIMIT {
+                let within = if ex.tree_size(sum) > crate::sym::cost::EXPAND_LIMIT {
+                    None
+                } else {
+                    ex.expand_within(sum, crate::sym::cost::EXPAND_BUDGET)
+                };
+                let Some(sum) = within else {
                     expanded.clear();
                     break;
-                }
-                expanded.push(ex.expand(sum));
+                };
+                expanded.push(sum);
             }
             let terms: usize = expanded
                 .iter()
@@ -529,7 +534,9 @@ fn in_shared_sums(ex: &mut Exprs, e: ExprId, factored: ExprId) -> Vec<ExprId> {
         let y_e = ex.sym(y);
         let x_is = ex.sub(s, y_e);
         let rewritten = ex.substitute(e, &std::collections::HashMap::from([(x, x_is)]));
-        let rewritten = ex.expand(rewritten);
+        let Some(rewritten) = ex.expand_within(rewritten, crate::sym::cost::EXPAND_BUDGET) else {
+            continue;
+        };
         let factored = ex.factor_searching(rewritten);
         out.push(ex.substitute(factored, &std::collections::HashMap::from([(stand_in, sum)])));
     }

@@ -456,11 +456,12 @@ impl<'a> Parser<'a> {
         let first = self.unary()?;
         let mut factors = Vec::new();
         while let Some(op) = self.continued_operator(&[TokenKind::Star, TokenKind::Slash]) {
-            if op == TokenKind::Star && self.peek().kind == TokenKind::Star {
-                let span = self.peek().span;
+            let (star, next) = (self.tokens[self.pos - 1].span, self.peek().span);
+            let adjacent = star.end == next.start && self.slice(star) == "*";
+            if op == TokenKind::Star && self.peek().kind == TokenKind::Star && adjacent {
                 return self.fail(
                     Diagnostic::error("`**` is not an operator here")
-                        .at(Span::new(span.start as usize - 1, span.end as usize), "not an operator")
+                        .at(Span::new(star.start as usize, next.end as usize), "not an operator")
                         .help("powers are written `x^2`"),
                 );
             }

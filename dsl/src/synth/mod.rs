@@ -263,7 +263,7 @@ fn controller(
             let mut context = crate::sym::cost::Context::new(&states);
             let rate = crate::lie::lie_derivative(&mut model.exprs, on, &f, &states, &mut context);
             let moved = crate::lie::lie_derivative(&mut model.exprs, on, &g[0], &states, &mut context);
-            let moved = model.exprs.expand(moved);
+            let moved = model.exprs.expand_bounded(moved);
             if !kd.is_zero() && !model.exprs.is_zero(moved) {
                 // error: `kd` needs the rate of `on` from the state
                 let entry = settings.entry("on").expect("`on` was read");
