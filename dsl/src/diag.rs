@@ -122,7 +122,12 @@ pub struct Diagnostics {
 pub struct Failed;
 
 impl Diagnostics {
+    /// Adds `diagnostic`, unless the same one is there already (a setting shared by a
+    /// MIMO block's outputs is checked once per output).
     pub fn push(&mut self, diagnostic: Diagnostic) {
+        if self.list.contains(&diagnostic) {
+            return;
+        }
         self.list.push(diagnostic);
     }
 

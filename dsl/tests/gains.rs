@@ -82,3 +82,19 @@ fn super_twisting_gains_from_delta() {
     let note = a.diagnostics.notes().next().expect("a note").message.clone();
     assert!(note.contains("from `delta` = 10"), "{note}");
 }
+
+#[test]
+fn a_shared_delta_is_reported_once_in_decimals() {
+    let file = liectl_dsl::source::SourceFile::new(
+        "two.lie",
+        "model two\nstate x1, v1, x2, v2\ninput u1, u2\nder(x1) = v1\nder(v1) = u1 + 0.1*u2\nder(x2) = v2\nder(v2) = u2\noutput y1 = x1\noutput y2 = x2\ncontroller sm : sta { surface = s + 7; delta = 3 }\n",
+    );
+    let analyzed = liectl_dsl::analyze(&file, &liectl_dsl::lie::Options::default()).unwrap();
+    let notes: Vec<&str> = analyzed
+        .diagnostics
+        .iter()
+        .map(|d| d.message.as_str())
+        .filter(|m| m.contains("Proposition 1") || m.contains("from `delta`"))
+        .collect();
+    assert_eq!(notes, ["super-twisting gains of `sm` from `delta` = 3: a = 23.8333, W = 574"]);
+}

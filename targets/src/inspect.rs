@@ -10,6 +10,8 @@ use serde::Serialize;
 pub struct At {
     /// The state vector, in model order (states not named are 0).
     pub state: Vec<f64>,
+    /// The states `--at` did not name, taken as 0.
+    pub defaulted: Vec<String>,
 }
 
 #[derive(Debug, Serialize)]
@@ -40,6 +42,9 @@ pub struct Report {
     pub inverse: Option<Vec<Vec<String>>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub values: Option<Vec<ValueEntry>>,
+    /// With `--at`: the states it did not name, whose values are taken as 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub at_defaulted: Option<Vec<String>>,
     pub warnings: Vec<String>,
     /// What the analysis left undone because it was over a budget (a closed-form inverse
     /// not tried, derivatives kept as built), one entry per phase that did.
@@ -379,6 +384,7 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>, ex
         .collect();
     Report {
         controllers,
+        at_defaulted: at.map(|at| at.defaulted.clone()),
         model: model.name.clone(),
         title: model.title.clone(),
         states: model.states.iter().map(|s| s.name.clone()).collect(),
@@ -489,6 +495,9 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
         model.params.iter().map(|p| format!("{} = {}", p.name, param_values[p.symbol.0 as usize])).collect();
     if !params.is_empty() {
         let _ = writeln!(out, "  parameters  {}", params.join(", "));
+    }
+    if let Some(defaulted) = report.at_defaulted.as_ref().filter(|d| !d.is_empty()) {
+        let _ = writeln!(out, "  values at   the --at state; not named there, so 0: {}", defaulted.join(", "));
     }
     if !report.lets.is_empty() {
         let _ = writeln!(out, "\nshared subexpressions (each written once; the expressions below name them):");

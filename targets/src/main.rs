@@ -231,42 +231,48 @@ fn firmware_command(path: &Path, float: Option<FloatArg>, dir: &Path, args: Firm
         }
     };
     diag::eprint(&model_file, analyzed.diagnostics.iter());
+    // A folder this command makes is removed again if it fails: an error leaves nothing.
+    let made = !dir.exists();
     if let Err(e) = std::fs::create_dir_all(dir) {
         return usage_error(format_args!("cannot make `{}`: {e}", dir.display()));
     }
-    let dir_abs = match dir.canonicalize() {
-        Ok(d) => d,
-        Err(e) => return usage_error(format_args!("cannot read `{}`: {e}", dir.display())),
-    };
-    let runtime_path = firmware::relative_path(&dir_abs, &runtime);
-    let model_name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
-    let scenario_label = args
-        .scenario
-        .as_ref()
-        .and_then(|p| p.file_name())
-        .map_or(scenario_name.clone(), |n| n.to_string_lossy().into_owned());
-    let request = firmware::Request {
-        compiled: &compiled,
-        model_file: &model_name,
-        controller: &controller,
-        scenario: &simulation.scenario,
-        scenario_name: &scenario_label,
-        runtime_path: &runtime_path,
-    };
-    let files = match firmware::firmware(&request) {
-        Ok(f) => f,
-        Err(e) => return usage_error(e),
-    };
-    match firmware::write(dir, &files) {
-        Ok(()) => {
+    let written = (|| -> Result<(usize, String), ExitCode> {
+        let dir_abs =
+            dir.canonicalize().map_err(|e| usage_error(format_args!("cannot read `{}`: {e}", dir.display())))?;
+        let runtime_path = firmware::relative_path(&dir_abs, &runtime);
+        let model_name =
+            path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+        let scenario_label = args
+            .scenario
+            .as_ref()
+            .and_then(|p| p.file_name())
+            .map_or(scenario_name.clone(), |n| n.to_string_lossy().into_owned());
+        let request = firmware::Request {
+            compiled: &compiled,
+            model_file: &model_name,
+            controller: &controller,
+            scenario: &simulation.scenario,
+            scenario_name: &scenario_label,
+            runtime_path: &runtime_path,
+        };
+        let files = firmware::firmware(&request).map_err(usage_error)?;
+        firmware::write(dir, &files).map_err(|e| usage_error(format_args!("cannot write `{}`: {e}", dir.display())))?;
+        Ok((files.len(), runtime_path))
+    })();
+    match written {
+        Ok((count, runtime_path)) => {
             eprintln!(
-                "wrote the firmware crate `{}` ({} files; liectl-runtime at `{runtime_path}`): `cargo run --release` there runs it on QEMU",
+                "wrote the firmware crate `{}` ({count} files; liectl-runtime at `{runtime_path}`): `cargo run --release` there runs it on QEMU",
                 dir.display(),
-                files.len()
             );
             ExitCode::SUCCESS
         }
-        Err(e) => usage_error(format_args!("cannot write `{}`: {e}", dir.display())),
+        Err(code) => {
+            if made {
+                let _ = std::fs::remove_dir_all(dir);
+            }
+            code
+        }
     }
 }
 
@@ -275,17 +281,20 @@ fn usage_error(message: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(USAGE)
 }
 
-/// `NAME=VALUE,...` with each value a constant expression (`pi/2` is fine).
+/// `NAME=VALUE,...` with each value a constant expression (`pi/2` is fine), each name once.
 fn assignments(text: &str, flag: &str) -> Result<Vec<(String, f64)>, String> {
-    text.split(',')
-        .filter(|s| !s.trim().is_empty())
-        .map(|pair| {
-            let (name, value) =
-                pair.split_once('=').ok_or_else(|| format!("{flag}: expected NAME=VALUE, found `{pair}`"))?;
-            let v = liectl_dsl::check::constant(value.trim()).map_err(|e| format!("{flag} {}: {e}", name.trim()))?;
-            Ok((name.trim().to_string(), v))
-        })
-        .collect()
+    let mut out: Vec<(String, f64)> = Vec::new();
+    for pair in text.split(',').filter(|s| !s.trim().is_empty()) {
+        let (name, value) =
+            pair.split_once('=').ok_or_else(|| format!("{flag}: expected NAME=VALUE, found `{pair}`"))?;
+        let name = name.trim();
+        let v = liectl_dsl::check::constant(value.trim()).map_err(|e| format!("{flag} {name}: {e}"))?;
+        if out.iter().any(|(n, _)| n == name) {
+            return Err(format!("{flag}: `{name}` is given twice"));
+        }
+        out.push((name.to_string(), v));
+    }
+    Ok(out)
 }
 
 fn intervals(text: &str) -> Result<Vec<(String, f64, f64)>, String> {
@@ -362,9 +371,10 @@ fn inspect_command(
         None => None,
         Some(pairs) => {
             let mut state = vec![0.0; model.states.len()];
+            let mut named = vec![false; model.states.len()];
             for (name, v) in pairs {
                 match model.state_index(&name) {
-                    Some(i) => state[i] = v,
+                    Some(i) => (state[i], named[i]) = (v, true),
                     None => {
                         return usage_error(format_args!(
                             "--at: `{name}` is not a state of `{}` (its states: {})",
@@ -374,7 +384,9 @@ fn inspect_command(
                     }
                 }
             }
-            Some(inspect::At { state })
+            let defaulted =
+                model.states.iter().zip(&named).filter(|(_, n)| !**n).map(|(s, _)| s.name.clone()).collect();
+            Some(inspect::At { state, defaulted })
         }
     };
     let values = lie::symbol_values(model, &options);

@@ -206,6 +206,8 @@ fn a_bad_command_line_exits_2() {
         vec!["inspect", path, "--at", "theta9=1"],
         vec!["inspect", path, "--param", "nope=1"],
         vec!["inspect", path, "--at", "theta1"],
+        vec!["inspect", path, "--at", "theta1=1,theta1=2"],
+        vec!["inspect", path, "--param", "Ja=0.01,Ja=0.02"],
         vec!["inspect", path, "--box", "theta1=1:0"],
         vec!["inspect", "does/not/exist.lie"],
         vec![],
@@ -336,4 +338,25 @@ fn a_parameter_value_that_removes_the_input_is_named() {
     assert!(err.contains("`Ja = 0` does it"), "{err}");
     assert!(err.contains("flexible_joint.lie:26:8"), "{err}");
     assert!(!err.contains("no input reaches"), "{err}");
+}
+
+#[test]
+fn at_lists_the_states_it_takes_as_zero() {
+    let path = example("flexible_joint.lie");
+    let v = json(&["inspect", path.to_str().unwrap(), "--json", "--at", "theta1=1,omega2=2"]);
+    assert_eq!(v["at_defaulted"], serde_json::json!(["omega1", "theta2"]));
+    let out = liectl(&["inspect", path.to_str().unwrap(), "--at", "theta1=1,omega2=2"]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("values at   the --at state; not named there, so 0: omega1, theta2"), "{text}");
+}
+
+#[test]
+fn an_emit_that_fails_leaves_no_folder() {
+    let dir = std::env::temp_dir().join(format!("liectl-cli-emit-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let path = example("flexible_joint.lie");
+    let args = ["emit", path.to_str().unwrap(), "--target", "cortex-m4f", "--controller", "nosuch", "-o"];
+    let out = liectl(&[&args[..], &[dir.to_str().unwrap()]].concat());
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(!dir.exists(), "`{}` was left behind", dir.display());
 }

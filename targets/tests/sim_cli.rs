@@ -156,6 +156,17 @@ fn exit_codes() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("`nope` is not a controller of `flexible_joint`"));
     let out = liectl(&["sim", path(&model), "--controller", "zero", "--scenario", path(&paper), "--plot", "x.pdf"]);
     assert_eq!(out.status.code(), Some(2));
+    // A plot that cannot be written: the path and the reason, in one sentence.
+    let nowhere = dir.join("no/such/folder/p.png");
+    let out =
+        liectl(&["sim", path(&model), "--controller", "zero", "--scenario", path(&paper), "--plot", path(&nowhere)]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("error: cannot write the plot `") && stderr.contains("No such file or directory"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("Os {"), "{stderr}");
     let out = liectl(&["sim", path(&model), "--controller", "zero", "--scenario", path(&dir.join("none.toml"))]);
     assert_eq!(out.status.code(), Some(2));
     let out = liectl(&["sim", path(&model), "--scenario", path(&paper)]);

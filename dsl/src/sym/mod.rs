@@ -23,7 +23,7 @@ pub use cse::{Builder, Lowered};
 pub use expr::{ExprId, Exprs, Func, Node, SymbolId};
 pub use interp::Tape;
 pub use number::Number;
-pub use print::{Shared, format_number};
+pub use print::{Shared, format_decimal, format_number};
 pub use program::{Op, Operand, OperationCounts, Program};
 pub use refactor::refactor;
 pub use simplify::{FUNCTION_RULES, FunctionRule, Symmetry};

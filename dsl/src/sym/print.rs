@@ -312,6 +312,19 @@ fn format_number_in(n: Number, min: Prec) -> String {
     if number_precedence(n) < min { format!("({text})") } else { text }
 }
 
+/// A number for a message: as [`format_number`] where that is a decimal, else to six
+/// significant digits (`228191/88500` is `2.57843`).
+pub fn format_decimal(n: Number) -> String {
+    let exact = format_number(n);
+    if !exact.contains('/') {
+        return exact;
+    }
+    let v = n.to_f64();
+    let digits = 5 - v.abs().log10().floor().clamp(-300.0, 5.0) as i32;
+    let text = format!("{v:.*}", digits.max(0) as usize);
+    if text.contains('.') { text.trim_end_matches('0').trim_end_matches('.').to_string() } else { text }
+}
+
 /// A number as the parser reads it back: integers plain, rationals with a terminating
 /// decimal expansion as decimals (`4.905`), others as `p/q`, floats in their shortest
 /// round-trip form.

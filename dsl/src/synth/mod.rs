@@ -464,7 +464,7 @@ impl Settings<'_> {
             diags.push(
                 Diagnostic::error(format!(
                     "super-twisting design: `kappa1` must exceed {} for the Lyapunov matrix to be positive definite",
-                    crate::sym::format_number(bound)
+                    crate::sym::format_decimal(bound)
                 ))
                 .at(span, "too small")
                 .note("P = [kappa1, -kappa2; -kappa2, kappa3] > 0 needs kappa1 kappa3 > kappa2^2"),
@@ -479,11 +479,11 @@ impl Settings<'_> {
         if a.is_negative() || a.is_zero() || w.is_negative() || w.is_zero() {
             diags.push(Diagnostic::error("super-twisting design: these kappas give gains that are not positive").at(
                 entry.key_span(),
-                format!("a = {}, W = {}", crate::sym::format_number(a), crate::sym::format_number(w)),
+                format!("a = {}, W = {}", crate::sym::format_decimal(a), crate::sym::format_decimal(w)),
             ));
             return None;
         }
-        let f = |n: Number| crate::sym::format_number(n);
+        let f = |n: Number| crate::sym::format_decimal(n);
         diags.push(
             Diagnostic::info(format!(
                 "super-twisting gains of `{}` from `delta` = {}: a = {}, W = {}",

@@ -74,6 +74,8 @@ pub fn plot(path: &Path, sim: &Simulation, traces: &[Trace], title: &str) -> Res
     let panels = panels(sim, traces);
     let height = PANEL_HEIGHT * panels.len() as u32 + 60;
     let format = format_of(path).ok_or_else(|| format!("`{}`: the plot must be a .svg or a .png", path.display()))?;
+    // The backends report a file they cannot create as a nested Debug dump: say it here.
+    std::fs::File::create(path).map_err(|e| format!("cannot write the plot `{}`: {e}", path.display()))?;
     match format {
         Format::Svg => draw(SVGBackend::new(path, (WIDTH, height)).into_drawing_area(), &panels, title, sim, false)
             .map_err(|e| e.to_string()),
