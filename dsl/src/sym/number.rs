@@ -37,13 +37,14 @@ impl Hash for Number {
     }
 }
 
-fn gcd(mut a: i128, mut b: i128) -> i128 {
-    a = a.abs();
-    b = b.abs();
+/// The greatest common divisor of |a| and |b| (2^127, from two `i128::MIN`s, does not fit
+/// an `i128`: [`Number::rational`] keeps `i128::MIN` out).
+fn gcd(a: i128, b: i128) -> i128 {
+    let (mut a, mut b) = (a.unsigned_abs(), b.unsigned_abs());
     while b != 0 {
         (a, b) = (b, a % b);
     }
-    a
+    a as i128
 }
 
 // `add`, `mul`, ... are named methods, not operator traits: each is exact arithmetic that
@@ -63,6 +64,10 @@ impl Number {
     pub fn rational(num: i128, den: i128) -> Number {
         if den == 0 {
             return Number::Float(num as f64 / 0.0);
+        }
+        // -i128::MIN overflows: such a value is no longer held exactly.
+        if num == i128::MIN || den == i128::MIN {
+            return Number::Float(num as f64 / den as f64);
         }
         let g = gcd(num, den);
         let (mut n, mut d) = (num / g, den / g);
@@ -284,5 +289,11 @@ mod tests {
         assert!(matches!(big.mul(big), Number::Float(_)));
         assert_eq!(Number::rational(9, 4).exact_root(2), Some(Number::rational(3, 2)));
         assert_eq!(Number::int(2).exact_root(2), None);
+        // i128::MIN has no negation: a float, not a division overflow.
+        assert!(matches!(Number::rational(i128::MIN, 3), Number::Float(_)));
+        assert!(matches!(Number::rational(3, i128::MIN), Number::Float(_)));
+        let max = Number::Rational(i128::MAX, 1);
+        assert!(matches!(max.neg().sub(Number::ONE), Number::Float(_)));
+        assert!(matches!(max.neg().sub(Number::ONE).mul(Number::rational(1, 7)), Number::Float(_)));
     }
 }
