@@ -53,9 +53,11 @@ impl Status {
     /// (zero, negative, not finite, or a clock jump): the safe output was given and no
     /// internal state moved.
     pub const BAD_DT: Status = Status(1 << 7);
+    /// A state left the range its model declares (`state x in [lo, hi]`).
+    pub const OUT_OF_RANGE: Status = Status(1 << 8);
 
     /// Every named flag with its name, in bit order.
-    pub const FLAGS: [(Status, &'static str); 8] = [
+    pub const FLAGS: [(Status, &'static str); 9] = [
         (Status::SATURATED, "SATURATED"),
         (Status::SINGULAR, "SINGULAR"),
         (Status::NON_FINITE, "NON_FINITE"),
@@ -64,9 +66,10 @@ impl Status {
         (Status::ESTIMATOR_RESET, "ESTIMATOR_RESET"),
         (Status::HARDWARE, "HARDWARE"),
         (Status::BAD_DT, "BAD_DT"),
+        (Status::OUT_OF_RANGE, "OUT_OF_RANGE"),
     ];
 
-    const ALL_BITS: u16 = (1 << 8) - 1;
+    const ALL_BITS: u16 = (1 << 9) - 1;
 
     /// The empty set: nothing happened.
     #[inline]
@@ -234,6 +237,6 @@ mod tests {
         assert_eq!(s.to_string(), "SATURATED | NON_FINITE");
         assert_eq!(Status::empty().to_string(), "OK");
         assert_eq!(format!("{:?}", Status::ESTIMATOR_RESET), "Status(ESTIMATOR_RESET)");
-        assert_eq!(Status::all().names().count(), 8);
+        assert_eq!(Status::all().names().count(), 9);
     }
 }

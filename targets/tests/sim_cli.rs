@@ -173,3 +173,43 @@ fn exit_codes() {
     assert_eq!(out.status.code(), Some(2), "--controller is required");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_state_that_leaves_its_declared_range_is_flagged() {
+    let dir = scratch("range");
+    let model = dir.join("range.lie");
+    std::fs::write(
+        &model,
+        "model range\nstate x in [-1, 1], v\ninput u in [-10, 10]\nder(x) = v\nder(v) = u\noutput y = x\ncontroller fl : fl { poly = (s + 5)^2 }\n",
+    )
+    .unwrap();
+    let scenario = dir.join("range.toml");
+    std::fs::write(
+        &scenario,
+        "duration = 3.0\nsample_time = 0.001\n[reference.y]\nstart = 0.0\nmoves = [ { at = 0.5, duration = 1.0, to = 2.0 } ]\n",
+    )
+    .unwrap();
+    let out = liectl(&["sim", path(&model), "--controller", "fl", "--scenario", path(&scenario)]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("OUT_OF_RANGE (x = 1.0003 left [-1, 1] at t = 1.008 s)"), "{table}");
+    let out = liectl(&["sim", path(&model), "--controller", "fl", "--scenario", path(&scenario), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let exit = &v["controllers"][0]["out_of_range"];
+    assert_eq!(exit["state"], "x");
+    assert_eq!(exit["time"], 1.008);
+    assert_eq!(exit["range"], serde_json::json!([-1.0, 1.0]));
+    // Within its range, a run has none.
+    let out = liectl(&[
+        "sim",
+        path(&example("flexible_joint.lie")),
+        "--controller",
+        "fl",
+        "--scenario",
+        path(&example("scenarios/paper.toml")),
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["controllers"][0]["out_of_range"].is_null());
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -62,6 +62,8 @@ struct Panel {
     title: String,
     y_label: String,
     series: Vec<Series>,
+    /// The values are log10 of what is shown; the ticks read as the values.
+    log: bool,
 }
 
 /// Draws the figure set of `traces` (runs of `sim`'s scenario) into `path`.
@@ -108,7 +110,12 @@ fn panels(sim: &Simulation, traces: &[Trace]) -> Vec<Panel> {
             });
         }
         series.extend(traces.iter().enumerate().map(|(i, t)| line(i, t, &t.outputs[o])));
-        panels.push(Panel { title: format!("output {name} and its reference {name}*"), y_label: name.clone(), series });
+        panels.push(Panel {
+            title: format!("output {name} and its reference {name}*"),
+            y_label: name.clone(),
+            series,
+            log: false,
+        });
     }
     for (o, name) in sim.output_names.iter().enumerate() {
         let series = traces
@@ -123,15 +130,123 @@ fn panels(sim: &Simulation, traces: &[Trace]) -> Vec<Panel> {
             title: format!("tracking error {name} - {name}*"),
             y_label: format!("{name} - {name}*"),
             series,
+            log: false,
         });
     }
     for (j, name) in sim.input_names.iter().enumerate() {
         let series = traces.iter().enumerate().map(|(i, t)| line(i, t, &t.inputs[j])).collect();
-        panels.push(Panel { title: format!("control input {name} (as applied)"), y_label: name.clone(), series });
+        panels.push(Panel {
+            title: format!("control input {name} (as applied)"),
+            y_label: name.clone(),
+            series,
+            log: false,
+        });
     }
-    let series = traces.iter().enumerate().map(|(i, t)| line(i, t, &t.isi)).collect();
-    panels.push(Panel { title: "ISI(t), the integral of (y - y*)^2 (eq. 20)".into(), y_label: "ISI".into(), series });
+    if let Some(panel) = range_panel(sim, traces) {
+        panels.push(panel);
+    }
+    panels.push(isi_panel(traces));
     panels
+}
+
+/// The ISI of every run; on a log scale where the runs' final ISIs span more than two
+/// decades (a linear axis would show the smaller ones as 0).
+fn isi_panel(traces: &[Trace]) -> Panel {
+    let finals: Vec<f64> = traces.iter().filter_map(|t| t.isi.last().copied()).filter(|v| *v > 0.0).collect();
+    let (lo, hi) = finals.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    let log = finals.len() > 1 && hi / lo > 100.0;
+    // On the log scale, three decades below the smallest final ISI is the floor (early
+    // on every ISI starts from 0).
+    let floor = (lo / 1e3).log10();
+    let series = traces
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let values: Vec<f64> = if log {
+                t.isi.iter().map(|&v| if v > 0.0 { v.log10().max(floor) } else { floor }).collect()
+            } else {
+                t.isi.clone()
+            };
+            Series {
+                label: t.controller.clone(),
+                colour: COLOURS[i % COLOURS.len()],
+                dashed: false,
+                points: thin(&t.time, &values),
+            }
+        })
+        .collect();
+    let title = if log {
+        "ISI(t), the integral of (y - y*)^2 (eq. 20), log scale"
+    } else {
+        "ISI(t), the integral of (y - y*)^2 (eq. 20)"
+    };
+    Panel { title: title.into(), y_label: "ISI".into(), series, log }
+}
+
+/// How far each run takes the plant's states towards their declared ranges: the largest
+/// |x - centre| / half-width over the states that declare one (1: at a bound), if any do.
+fn range_panel(sim: &Simulation, traces: &[Trace]) -> Option<Panel> {
+    let ranged: Vec<(usize, f64, f64)> = sim
+        .state_ranges
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| r.map(|(lo, hi)| (i, 0.5 * (lo + hi), 0.5 * (hi - lo))))
+        .filter(|&(_, _, half)| half > 0.0 && half.is_finite())
+        .collect();
+    if ranged.is_empty() {
+        return None;
+    }
+    let mut series: Vec<Series> = traces
+        .iter()
+        .enumerate()
+        .map(|(c, t)| {
+            let use_: Vec<f64> = (0..t.time.len())
+                .map(|k| ranged.iter().map(|&(i, mid, half)| (t.states[i][k] - mid).abs() / half).fold(0.0, f64::max))
+                .collect();
+            Series {
+                label: t.controller.clone(),
+                colour: COLOURS[c % COLOURS.len()],
+                dashed: false,
+                points: thin(&t.time, &use_),
+            }
+        })
+        .collect();
+    if let Some(first) = traces.first() {
+        let bound = vec![1.0; first.time.len()];
+        series.push(Series {
+            label: "a declared bound".into(),
+            colour: BLACK,
+            dashed: true,
+            points: thin(&first.time, &bound),
+        });
+    }
+    let names: Vec<&str> = ranged.iter().map(|&(i, ..)| sim.state_names[i].as_str()).collect();
+    Some(Panel {
+        title: format!("range use: max |x - centre| / half-width over {}", names.join(", ")),
+        y_label: "range use".into(),
+        series,
+        log: false,
+    })
+}
+
+/// A tick label with the digits its axis needs: `lo..hi` holds about 7 ticks. Fixed
+/// decimals for magnitudes in [1e-3, 1e5), else scientific; a value that rounds to 0 is `0`.
+fn tick(v: f64, lo: f64, hi: f64) -> String {
+    let step = ((hi - lo) / 7.0).abs();
+    let magnitude = lo.abs().max(hi.abs());
+    if step == 0.0 || !step.is_finite() {
+        return format!("{v}");
+    }
+    if v.abs() < step * 1e-6 {
+        return "0".into();
+    }
+    if (1e-3..1e5).contains(&magnitude) {
+        let decimals = (-step.log10()).ceil().max(0.0) as usize;
+        format!("{v:.decimals$}")
+    } else {
+        let digits = ((magnitude / step).log10().ceil().max(0.0) as usize).min(6);
+        format!("{v:.digits$e}")
+    }
 }
 
 /// The minimum and the maximum of each of [`BUCKETS`] equal runs of samples, in time
@@ -206,6 +321,7 @@ fn draw<DB: DrawingBackend>(
             .bold_line_style(RGBColor(205, 205, 205))
             .x_labels(20)
             .y_labels(7)
+            .y_label_formatter(&|v: &f64| if panel.log { format!("{:.0e}", 10f64.powf(*v)) } else { tick(*v, lo, hi) })
             .draw()?;
         for s in &panel.series {
             let style = ShapeStyle::from(&s.colour).stroke_width(2);
@@ -238,4 +354,26 @@ fn draw<DB: DrawingBackend>(
     }
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick;
+
+    #[test]
+    fn ticks_keep_the_digits_their_axis_needs() {
+        // An ISI axis ending at 1.67e-5: every tick distinct, none "0.0" but the origin.
+        let (lo, hi) = (0.0, 1.67e-5);
+        let labels: Vec<String> = (0..=7).map(|k| tick(k as f64 * 2.5e-6, lo, hi)).collect();
+        assert_eq!(labels[0], "0");
+        assert_eq!(labels[1], "2.5e-6");
+        let mut distinct = labels.clone();
+        distinct.dedup();
+        assert_eq!(distinct.len(), labels.len(), "{labels:?}");
+        // An error axis: no "-0.0", and as many decimals as the step has.
+        assert_eq!(tick(-1e-17, -0.4, 0.25), "0");
+        assert_eq!(tick(-0.1, -0.4, 0.25), "-0.10");
+        assert_eq!(tick(1.5, 0.0, 1.6), "1.5");
+        assert_eq!(tick(200000.0, 0.0, 1e6), "2.0e5");
+    }
 }

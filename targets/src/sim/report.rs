@@ -92,6 +92,16 @@ pub fn render_table(summaries: &[&Summary]) -> String {
         format!("{:<width$}  {:>12}  {:>12}  {:>10}  status\n", "controller", "ISI", "max |y - y*|", "peak |u|");
     for s in summaries {
         let mut status = if s.status.is_empty() { "OK".to_string() } else { s.status.join(" | ") };
+        if let Some(e) = &s.out_of_range {
+            status += &format!(
+                " ({} = {} left [{}, {}] at t = {:.3} s)",
+                e.state,
+                figure(e.value).trim(),
+                e.range[0],
+                e.range[1],
+                e.time
+            );
+        }
         if let Some(t) = s.diverged_at {
             status += &format!(" (diverged at t = {t:.3} s)");
         }

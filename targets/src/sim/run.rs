@@ -41,6 +41,8 @@ pub struct Simulation {
     pub state_names: Vec<String>,
     /// The plant's name (its model's).
     pub plant_name: String,
+    /// Each plant state's declared range (`state x in [lo, hi]`), if it has one.
+    pub state_ranges: Vec<Option<(f64, f64)>>,
     /// `state_map[i]`: the plant state the controller model's state `i` is.
     state_map: Vec<usize>,
     /// `input_map[j]`: the plant input the controller model's input `j` drives.
@@ -83,8 +85,20 @@ pub struct Summary {
     pub status: Vec<&'static str>,
     /// The time the plant's state stopped being finite, if it did (the run ends there).
     pub diverged_at: Option<f64>,
+    /// The first sample at which a plant state was outside its declared range (the run
+    /// goes on; the status has `OUT_OF_RANGE`).
+    pub out_of_range: Option<RangeExit>,
     pub outputs: Vec<OutputSummary>,
     pub inputs: Vec<InputSummary>,
+}
+
+/// Where a state first left its declared range.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RangeExit {
+    pub state: String,
+    pub time: f64,
+    pub value: f64,
+    pub range: [f64; 2],
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -168,6 +182,7 @@ impl Simulation {
             input_names: controller.inputs.iter().map(|u| u.name.clone()).collect(),
             state_names: plant.states.iter().map(|s| s.name.clone()).collect(),
             plant_name: plant.name.clone(),
+            state_ranges: plant.states.iter().map(|s| s.range).collect(),
             state_map,
             input_map,
             output_map,
@@ -440,6 +455,7 @@ impl<'c> Lane<'c> {
                 peak_input: 0.0,
                 status: Vec::new(),
                 diverged_at: None,
+                out_of_range: None,
                 outputs: Vec::new(),
                 inputs: Vec::new(),
             },
@@ -480,6 +496,7 @@ impl<'c> Lane<'c> {
         for (i, &p) in sim.state_map.iter().enumerate() {
             self.x_true[i] = self.x[p];
         }
+        self.check_ranges(sim, t);
         self.status |= self.sensors.measure(&self.x_true, dt, k == 0, &mut self.x_seen);
         let mut offset = 0;
         for (r, &degree) in sc.references.iter().zip(&sim.relative_degrees) {
@@ -525,6 +542,22 @@ impl<'c> Lane<'c> {
         }
         for (column, &v) in trace.states.iter_mut().zip(&self.x) {
             column.push(v);
+        }
+    }
+
+    /// Flags `OUT_OF_RANGE` and records where, the first time a plant state at `t` is
+    /// outside its declared range.
+    fn check_ranges(&mut self, sim: &Simulation, t: f64) {
+        if self.trace.summary.out_of_range.is_some() {
+            return;
+        }
+        let outside =
+            self.x.iter().zip(&sim.state_ranges).position(|(v, r)| r.is_some_and(|(lo, hi)| !(lo..=hi).contains(v)));
+        if let Some(i) = outside {
+            let (lo, hi) = sim.state_ranges[i].unwrap_or_default();
+            let exit = RangeExit { state: sim.state_names[i].clone(), time: t, value: self.x[i], range: [lo, hi] };
+            self.trace.summary.out_of_range = Some(exit);
+            self.status |= Status::OUT_OF_RANGE;
         }
     }
 
