@@ -109,6 +109,8 @@ pub enum FaultReason {
     Singular,
     /// This encoder's count changed by more than its bound in one sample.
     EncoderJump { encoder: usize },
+    /// This measured state was outside its declared range.
+    OutOfRange { state: usize },
     /// The sample ran past its tick.
     DeadlineMissed,
     /// A read from or a write to the hardware failed.
@@ -131,22 +133,27 @@ pub struct Fault<T> {
 
 /// Everything fixed about a loop.
 #[derive(Clone, Copy, Debug)]
-pub struct LoopConfig<T, const ENCODERS: usize, const INPUTS: usize> {
+pub struct LoopConfig<T: 'static, const ENCODERS: usize, const INPUTS: usize> {
     /// The sample time, s.
     pub dt: T,
     pub encoders: [EncoderChannel<T>; ENCODERS],
     /// Each input's limits; the command is clamped to them ([`Status::SATURATED`]).
     pub limits: [Limits<T>; INPUTS],
+    /// Each state's declared range (`state x in [lo, hi]`; infinite where none), by state
+    /// index, or empty: a measured state outside its range is [`Status::OUT_OF_RANGE`].
+    pub state_ranges: &'static [Limits<T>],
     /// The flags that trip the loop (see the module doc); [`LoopConfig::DEFAULT_TRIP`].
     pub trip: Status,
 }
 
-impl<T, const ENCODERS: usize, const INPUTS: usize> LoopConfig<T, ENCODERS, INPUTS> {
-    /// `NON_FINITE | SINGULAR | ENCODER_JUMP | DEADLINE_MISSED | HARDWARE | BAD_DT`.
-    /// Saturation is normal operation and an estimator's reset is not a fault.
+impl<T: 'static, const ENCODERS: usize, const INPUTS: usize> LoopConfig<T, ENCODERS, INPUTS> {
+    /// `NON_FINITE | SINGULAR | ENCODER_JUMP | DEADLINE_MISSED | HARDWARE | BAD_DT |
+    /// OUT_OF_RANGE`. Saturation is normal operation and an estimator's reset is not a
+    /// fault.
     pub const DEFAULT_TRIP: Status = Status::from_bits(
         Status::NON_FINITE.bits()
             | Status::BAD_DT.bits()
+            | Status::OUT_OF_RANGE.bits()
             | Status::SINGULAR.bits()
             | Status::ENCODER_JUMP.bits()
             | Status::DEADLINE_MISSED.bits()
@@ -283,6 +290,8 @@ pub struct SliceConfig<'a, T, const MOVES: usize> {
     pub encoders: &'a [EncoderChannel<T>],
     /// Each input's limits.
     pub limits: &'a [Limits<T>],
+    /// [`LoopConfig::state_ranges`].
+    pub state_ranges: &'a [Limits<T>],
     /// The flags that trip the loop ([`LoopConfig::DEFAULT_TRIP`]).
     pub trip: Status,
     /// Output `i`'s reference, of which the controller gets derivatives up to
@@ -447,6 +456,16 @@ impl<'a, T: Real, const MOVES: usize> SliceLoop<'a, T, MOVES> {
             status |= Status::NON_FINITE;
             reason = reason.or(Some(FaultReason::NonFiniteMeasurement));
         }
+        // Declared ranges, on the states the encoders measure (the others are 0 here).
+        for channel in config.encoders {
+            for i in [Some(channel.state), channel.velocity].into_iter().flatten() {
+                let (Some(&x), Some(range)) = (s.state.get(i), config.state_ranges.get(i)) else { continue };
+                if x.is_finite() && !(range.lo <= x && x <= range.hi) {
+                    status |= Status::OUT_OF_RANGE;
+                    reason = reason.or(Some(FaultReason::OutOfRange { state: i }));
+                }
+            }
+        }
 
         // Controller and saturation.
         let controller_status = controller.step(s.state, s.reference, dt, s.command);
@@ -554,7 +573,7 @@ impl<'a, T: Real, const MOVES: usize> SliceLoop<'a, T, MOVES> {
 /// arrays it owns.
 #[derive(Debug)]
 pub struct ControlLoop<
-    T,
+    T: 'static,
     C,
     const ENCODERS: usize,
     const STATES: usize,
@@ -752,7 +771,7 @@ impl<
     }
 }
 
-fn slice_config<'a, T: Copy, const ENCODERS: usize, const INPUTS: usize, const MOVES: usize>(
+fn slice_config<'a, T: Copy + 'static, const ENCODERS: usize, const INPUTS: usize, const MOVES: usize>(
     config: &'a LoopConfig<T, ENCODERS, INPUTS>,
     references: &'a [Profile<T, MOVES>],
     relative_degrees: &'a [usize],
@@ -761,6 +780,7 @@ fn slice_config<'a, T: Copy, const ENCODERS: usize, const INPUTS: usize, const M
         dt: config.dt,
         encoders: &config.encoders,
         limits: &config.limits,
+        state_ranges: config.state_ranges,
         trip: config.trip,
         references,
         relative_degrees,
@@ -900,6 +920,7 @@ mod tests {
                 home_count: 0,
             }],
             limits: [Limits { lo: -50.0, hi: 50.0 }],
+            state_ranges: &[],
             trip: LoopConfig::<f64, 1, 1>::DEFAULT_TRIP,
         };
         let mut reference = Profile::new(2, 0.0).unwrap();
@@ -956,6 +977,21 @@ mod tests {
         assert!(board.writes[150..300].iter().all(|&u| u != 0.0));
         assert!(board.writes[300..400].iter().all(|&u| u == 0.0));
         assert_eq!(board.u, 0.0);
+    }
+
+    #[test]
+    fn a_measured_state_out_of_its_range_trips() {
+        // The move to 3 rad leaves the declared [-1, 2] of the angle.
+        let mut board = SimBoard::new();
+        let mut lp = control_loop(pd());
+        lp.config.state_ranges = &[Limits { lo: -1.0, hi: 2.0 }, Limits { lo: f64::NEG_INFINITY, hi: f64::INFINITY }];
+        run(&mut board, &mut lp, 600);
+        let fault = lp.fault().expect("tripped");
+        assert_eq!(fault.reason, FaultReason::OutOfRange { state: 0 });
+        assert!(fault.status.contains(Status::OUT_OF_RANGE));
+        assert!(fault.time > 0.1 && fault.time < 0.6, "{}", fault.time);
+        assert_eq!(board.u, 0.0);
+        assert_eq!(board.safe_calls, 1);
     }
 
     #[test]

@@ -25,7 +25,8 @@ use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAss
 /// All methods are total (they never panic). Their NaN behaviour is that of
 /// the C math library (`libm`), except where a method documents otherwise.
 pub trait Real:
-    Copy
+    'static
+    + Copy
     + PartialOrd
     + Default
     + Debug

@@ -364,6 +364,16 @@ fn scenario_rs(request: &Request) -> String {
     let _ = writeln!(w, "            }}");
     let _ = writeln!(w, "            limits");
     let _ = writeln!(w, "        }},");
+    let ranges: Vec<String> = model
+        .states
+        .iter()
+        .map(|s| match s.range {
+            Some((lo, hi)) => format!("Limits {{ lo: {}, hi: {} }}", f32_literal(lo), f32_literal(hi)),
+            None => "Limits { lo: f32::NEG_INFINITY, hi: f32::INFINITY }".to_string(),
+        })
+        .collect();
+    let _ = writeln!(w, "        // Each state's declared range: a measured state outside trips the loop.");
+    let _ = writeln!(w, "        state_ranges: &[{}],", ranges.join(", "));
     let _ = writeln!(w, "        trip: LoopConfig::<f32, ENCODERS, {{ plant::INPUTS }}>::DEFAULT_TRIP,");
     let _ = writeln!(w, "    }}");
     let _ = writeln!(w, "}}");

@@ -61,6 +61,8 @@ pub struct Report {
     pub final_codes: Vec<(u32, u32)>,
     /// The state each encoder measures, by the loop's encoder index (for the fault's text).
     pub encoder_states: Vec<String>,
+    /// The model's states, with their declared ranges (for the fault's text).
+    pub states: Vec<(String, Option<(f64, f64)>)>,
 }
 
 impl Report {
@@ -293,10 +295,16 @@ pub fn run(
     let mut reference = vec![0.0; relative_degrees.iter().map(|r| r + 1).sum()];
     let mut command = vec![0.0; model.inputs.len()];
     let mut progress = Progress::default();
+    let state_ranges: Vec<Limits<f64>> = model
+        .states
+        .iter()
+        .map(|s| s.range.map_or(Limits { lo: f64::NEG_INFINITY, hi: f64::INFINITY }, |(lo, hi)| Limits { lo, hi }))
+        .collect();
     let slice_config = SliceConfig {
         dt,
         encoders: &channels,
         limits: &limits,
+        state_ranges: &state_ranges,
         trip,
         references: &references,
         relative_degrees: &relative_degrees,
@@ -380,6 +388,7 @@ pub fn run(
         lateness: card.clock.lateness(),
         final_codes: card.codes().iter().zip(card.outputs()).map(|(&c, o)| (c, o.zero_code)).collect(),
         encoder_states: channels.iter().map(|c| model.states[c.state].name.clone()).collect(),
+        states: model.states.iter().map(|s| (s.name.clone(), s.range)).collect(),
     };
     drop(card);
     if let Some(path) = csv {
@@ -447,7 +456,7 @@ pub fn render(report: &Report, dt: f64) -> String {
             let _ = writeln!(
                 out,
                 "fault          {} at sample {} (t = {:.3} s): {}",
-                fault_text(f.reason, &report.encoder_states),
+                fault_text(f.reason, report),
                 f.sample,
                 f.time,
                 f.status
@@ -466,7 +475,8 @@ pub fn render(report: &Report, dt: f64) -> String {
 }
 
 /// What tripped the loop, in the rig file's terms.
-fn fault_text(reason: FaultReason, encoder_states: &[String]) -> String {
+fn fault_text(reason: FaultReason, report: &Report) -> String {
+    let encoder_states = &report.encoder_states;
     match reason {
         FaultReason::NonFiniteMeasurement => "a measured state or the reference was not finite".to_string(),
         FaultReason::NonFiniteCommand => "the controller's command was not finite".to_string(),
@@ -475,6 +485,10 @@ fn fault_text(reason: FaultReason, encoder_states: &[String]) -> String {
             let state = encoder_states.get(encoder).map_or(String::new(), |s| format!(" (`{s}`)"));
             format!("encoder {encoder}{state} moved more than its `max_jump_counts` in one sample")
         }
+        FaultReason::OutOfRange { state } => match report.states.get(state) {
+            Some((name, Some((lo, hi)))) => format!("`{name}` left its declared range [{lo}, {hi}]"),
+            _ => format!("state {state} left its declared range"),
+        },
         FaultReason::DeadlineMissed => "a stall skipped more than `timing.max_missed_periods` periods".to_string(),
         FaultReason::Hardware => "a read from or a write to the card failed".to_string(),
         FaultReason::Other => "a flag the loop trips on".to_string(),
