@@ -14,7 +14,7 @@
 use crate::diag::{Diagnostic, Diagnostics};
 use crate::model::Model;
 use crate::phases::Phases;
-use crate::sym::cost::{Context, EXPAND_BUDGET, EXPAND_LIMIT, FACTOR_LIMIT};
+use crate::sym::cost::{Context, EXPAND_BUDGET, EXPAND_LIMIT, FACTOR_LIMIT, NODE_BUDGET};
 use crate::sym::{ExprId, Exprs, Node, Program, SymbolId};
 use crate::zero_dynamics::short;
 use crate::zero_test::{self, Verdict, ZeroTest};
@@ -81,12 +81,20 @@ pub enum BoxSource {
     Default,
 }
 
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct Options {
     /// Search intervals given on the command line, by state name.
     pub search_box: Vec<(String, f64, f64)>,
     /// Parameter values overriding the file's, by name.
     pub params: Vec<(String, f64)>,
+    /// The most distinct expression nodes the derivation may make ([`NODE_BUDGET`]).
+    pub node_budget: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options { search_box: Vec::new(), params: Vec::new(), node_budget: NODE_BUDGET }
+    }
 }
 
 /// Analyses every output of a checked model. Errors (an output no input reaches) and
@@ -105,7 +113,7 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics, ph
     let mut context = Context::new(&model.state_symbols());
     let mut zero_test = ZeroTest::new(model, &values, &search_box, &mut rng);
     for index in 0..model.outputs.len() {
-        match analyze_output(model, &f, &g, index, &mut zero_test, &mut context, diags) {
+        match analyze_output(model, &f, &g, index, options.node_budget, &mut zero_test, &mut context, diags) {
             Some(o) => outputs.push(o),
             None => failed = true,
         }
@@ -272,11 +280,13 @@ pub fn nominal_fields(model: &mut Model) -> (Vec<ExprId>, Vec<Vec<ExprId>>) {
     (f, g)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn analyze_output(
     model: &mut Model,
     f: &[ExprId],
     g: &[Vec<ExprId>],
     index: usize,
+    node_budget: usize,
     zero_test: &mut ZeroTest,
     context: &mut Context,
     diags: &mut Diagnostics,
@@ -294,6 +304,20 @@ fn analyze_output(
         for gj in g {
             let e = lie_derivative(&mut model.exprs, phi, gj, &states, context);
             lg.push(e);
+        }
+        // error: the derivatives of `y` grew past 1000000 expression nodes
+        if model.exprs.len() > node_budget {
+            let output = &model.outputs[index];
+            diags.push(
+                Diagnostic::error(format!(
+                    "the derivatives of `{}` grew past {node_budget} expression nodes at L_f^{k} {}",
+                    output.name, output.name
+                ))
+                .at(output.span, "too large to derive")
+                .note("liectl bounds the work of every model so that none runs for minutes or takes gigabytes")
+                .help("simplify the dynamics (fewer nested functions, `let`s for what repeats), or choose an output of lower relative degree"),
+            );
+            return None;
         }
         let mut reached = false;
         for (j, e) in lg.iter_mut().enumerate() {

@@ -337,7 +337,7 @@ fn inspect_command(
         Ok(v) => v,
         Err(e) => return usage_error(e),
     };
-    let options = lie::Options { search_box: search_box.clone(), params: params.clone() };
+    let options = lie::Options { search_box: search_box.clone(), params: params.clone(), ..lie::Options::default() };
     // The model as `model!` and `emit` compile it (with its `const`s folded, or kept as
     // symbols where that costs fewer operations), so the costs shown are the code's.
     let mut analyzed = match liectl_dsl::compile(&file, &options) {

@@ -29,6 +29,12 @@ pub const FACTOR_LIMIT: u64 = 20_000;
 /// make millions.
 pub const EXPAND_BUDGET: usize = 2_000;
 
+/// The most distinct nodes the arena may hold while the Lie derivatives are taken: a
+/// model that needs more is refused at the output being derived, so that no input of a
+/// few kB runs for minutes or takes gigabytes. The six-link arm of the benchmark family
+/// (24 states) needs under 13,000.
+pub const NODE_BUDGET: usize = 250_000;
+
 impl Exprs {
     /// `e` expanded if that takes at most [`EXPAND_BUDGET`] new nodes, else `e` itself
     /// (an equal form, only not multiplied out).
