@@ -20,7 +20,9 @@
 //!
 //! **Architecture Invariant:** the crate is `#![no_std]` without `alloc`,
 //! and its only dependency is `libm`, so it builds for
-//! `thumbv7em-none-eabihf`. Floating-point math never goes through `std`.
+//! `thumbv7em-none-eabihf`; the default feature `macros` adds `liectl-macros`, the
+//! proc-macro behind `model!`, which runs on the host at build time. Floating-point
+//! math never goes through `std`.
 //!
 //! **Architecture Invariant:** nothing in an update path panics or returns
 //! `Err`. Bad inputs (NaN, infinities, a `dt` that is not positive) are
@@ -53,7 +55,9 @@ pub use control::{Controller, Limits, Telemetry};
 pub use estimator::{Estimate, ImplicitLevant, Levant, LevantConfig, LowPassConfig, LowPassDifferentiator};
 pub use integrator::{Integrator, IntegratorConfig, Rule, Saturation};
 pub use isi::Isi;
-/// Compiles a `.lie` model into a module of step functions (see `liectl_macros::model`).
+/// Compiles a `.lie` model into a module of step functions (see `liectl_macros::model`;
+/// the default feature `macros`).
+#[cfg(feature = "macros")]
 pub use liectl_macros::model;
 pub use plant::Dynamics;
 pub use real::{Real, math};
