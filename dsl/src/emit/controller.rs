@@ -425,18 +425,34 @@ fn controller_docs(compiled: &Compiled, c: &ControllerIr) -> Vec<String> {
     lines.extend(law);
     lines.push(String::new());
     lines.push(format!(" Gains: {}.", super::gains_text(&c.gains)));
-    lines.push(" Declared input limits saturate u; the integral states stop winding up while saturated.".into());
-    if mimo {
-        lines.push(format!(
-            " A non-finite input, or A(x) singular or with a reciprocal condition number below {}, gives the safe",
-            crate::sym::format_number(c.controller.min_rcond)
-        ));
-        lines.push(" output (0 within the limits) on every input and a flag.".into());
+    let (states, integral) = match &c.controller.law {
+        Law::Fl { integral, .. } => (if *integral { "the state ∫e_0 stops" } else { "" }, *integral),
+        Law::Sta { integral, .. } => (if *integral { "the states ν and ∫e_0 stop" } else { "the state ν stops" }, true),
+        Law::Pid { .. } => ("the state ∫e stops", true),
+    };
+    lines.push(if integral {
+        format!(" Declared input limits saturate u; {states} winding up while u is saturated.")
     } else {
-        lines.push(
-            " A non-finite input or a zero decoupling term gives the safe output (0 within the limits) and a flag."
-                .into(),
-        );
+        " Declared input limits saturate u.".into()
+    });
+    let bad_dt = "a `dt` outside (0, 1000 s]";
+    match (&c.controller.law, mimo) {
+        (Law::Pid { .. }, _) => lines.push(format!(
+            " A non-finite input or {bad_dt} gives the safe output (0 within the limits) and a flag, and moves no state."
+        )),
+        (_, true) => {
+            lines.push(format!(
+                " A non-finite input, {bad_dt}, or A(x) singular or with a reciprocal condition number below {},",
+                crate::sym::format_number(c.controller.min_rcond)
+            ));
+            lines.push(" gives the safe output (0 within the limits) on every input and a flag, and moves no state.".into());
+        }
+        (_, false) => lines.push(format!(
+            " A non-finite input, {bad_dt} or a zero decoupling term gives the safe output (0 within the limits)"
+        )),
+    }
+    if !mimo && !matches!(c.controller.law, Law::Pid { .. }) {
+        lines.push(" and a flag, and moves no state.".into());
     }
     lines
 }

@@ -105,8 +105,8 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
     let (lf_values, decoupling_values) = lie_values.split_at(ref_len_count);
     let decoupling_rows: Vec<TokenStream> =
         decoupling_values.chunks(m_count.max(1)).map(|row| quote!([#(#row),*])).collect();
-    let dynamics_doc = dynamics_docs(compiled);
-    let lie_doc = lie_docs(compiled);
+    let dynamics_doc = doc_lines(&dynamics_docs(compiled));
+    let lie_doc = doc_lines(&lie_docs(compiled));
 
     let with_disturbances = ir.dynamics_with_disturbances.as_ref().map(|program| {
         let mut scope = base_scope(compiled);
@@ -193,7 +193,7 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
                 ::liectl_runtime::Limits { lo: T::from_f64(lo), hi: T::from_f64(hi) }
             }
 
-            #[doc = #dynamics_doc]
+            #dynamics_doc
             pub fn dynamics<T: ::liectl_runtime::Real>(p: &Params<T>, x: &[T; STATES], u: &[T; INPUTS]) -> [T; STATES] {
                 #state_bind
                 #input_bind
@@ -222,7 +222,7 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
                 pub decoupling: [[T; INPUTS]; OUTPUTS],
             }
 
-            #[doc = #lie_doc]
+            #lie_doc
             pub fn lie<T: ::liectl_runtime::Real>(p: &Params<T>, x: &[T; STATES]) -> Lie<T> {
                 #state_bind
                 #lie_body
@@ -245,7 +245,7 @@ fn base_scope(compiled: &Compiled) -> Scope {
     }
     for (symbol, value) in model.const_symbols() {
         let literal = f64_literal(value.to_f64());
-        scope.symbols.insert(symbol, quote!(<T as ::liectl_runtime::Real>::from_f64(#literal)));
+        scope.symbols.insert(symbol, quote!(T::from_f64(#literal)));
     }
     for v in model.states.iter().chain(&model.inputs) {
         let local = names::local(&v.name);
@@ -336,6 +336,13 @@ fn lie_docs(compiled: &Compiled) -> String {
     }
     doc += " ```";
     doc
+}
+
+/// `text` as one `#[doc]` attribute per line, which renders as `///` lines (a single
+/// attribute holding several lines prints as a `/** */` block, its lines mis-indented).
+fn doc_lines(text: &str) -> TokenStream {
+    let lines = text.split('\n');
+    quote!(#(#[doc = #lines])*)
 }
 
 /// The shared subexpressions of a doc block's formulas, one `let` line each, then a

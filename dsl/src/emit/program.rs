@@ -98,7 +98,8 @@ impl Hoisted {
     }
 }
 
-/// A numeric constant as `T::from_f64(...)` (exact to f64; rustc folds the conversion).
+/// A numeric constant as `T::from_f64(...)` (exact to f64; rustc folds the conversion;
+/// `T` is bound by `::liectl_runtime::Real` wherever generated code names a constant).
 pub fn constant(n: Number) -> TokenStream {
     let v = n.to_f64();
     let lit = if v.is_finite() {
@@ -110,7 +111,7 @@ pub fn constant(n: Number) -> TokenStream {
     } else {
         quote!(::core::f64::NEG_INFINITY)
     };
-    quote!(<T as ::liectl_runtime::Real>::from_f64(#lit))
+    quote!(T::from_f64(#lit))
 }
 
 trait IntoTokens {
