@@ -77,10 +77,7 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
     let defaults32: Vec<TokenStream> = model
         .params
         .iter()
-        .map(|p| {
-            let lit = f64_literal(p.value.to_f64());
-            quote!(#lit as f32)
-        })
+        .map(|p| f32_literal(p.value.to_f64() as f32))
         .collect();
 
     // A model without parameters still has `Params<T>`, which then needs `T` somewhere.
@@ -151,8 +148,9 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
         #[doc = #doc_title]
         #[doc = ""]
         #[doc = #doc_source]
-        // Model names are the model's own (`Ja`, `Rm`); generated code is not linted.
-        #[allow(non_snake_case, unused_variables, unused_mut, clippy::all)]
+        // Model names are the model's own (`Ja`, `Rm`); every function binds all the states
+        // and parameters, whether its formula reads them or not.
+        #[allow(non_snake_case, unused_variables)]
         pub mod #name {
             pub const STATES: usize = #n;
             pub const INPUTS: usize = #m;
@@ -188,6 +186,8 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
                 }
             }
 
+            // What the controllers' steps saturate to (a model without any has no caller).
+            #[allow(dead_code)]
             fn limits<T: ::liectl_runtime::Real>(input: usize) -> ::liectl_runtime::Limits<T> {
                 let (lo, hi) = INPUT_LIMITS[input];
                 ::liectl_runtime::Limits { lo: T::from_f64(lo), hi: T::from_f64(hi) }
@@ -280,11 +280,26 @@ fn program_outputs(exprs: &crate::sym::Exprs, program: &Program, scope: &Scope) 
     program.outputs.iter().map(|&o| scope.operand(exprs, o)).collect()
 }
 
+/// An `f32` literal of exactly `v` (its shortest decimal, which reads back to `v`).
+fn f32_literal(v: f32) -> TokenStream {
+    if v == f32::INFINITY {
+        quote!(f32::INFINITY)
+    } else if v == f32::NEG_INFINITY {
+        quote!(f32::NEG_INFINITY)
+    } else if v < 0.0 {
+        let lit = proc_macro2::Literal::f32_unsuffixed(-v);
+        quote!(-#lit)
+    } else {
+        let lit = proc_macro2::Literal::f32_unsuffixed(v);
+        quote!(#lit)
+    }
+}
+
 fn f64_literal(v: f64) -> TokenStream {
     if v == f64::INFINITY {
-        quote!(::core::f64::INFINITY)
+        quote!(f64::INFINITY)
     } else if v == f64::NEG_INFINITY {
-        quote!(::core::f64::NEG_INFINITY)
+        quote!(f64::NEG_INFINITY)
     } else if v < 0.0 {
         let lit = proc_macro2::Literal::f64_unsuffixed(-v);
         quote!(-#lit)

@@ -105,11 +105,11 @@ pub fn constant(n: Number) -> TokenStream {
     let lit = if v.is_finite() {
         proc_macro2::Literal::f64_unsuffixed(v).into_token_stream_checked()
     } else if v.is_nan() {
-        quote!(::core::f64::NAN)
+        quote!(f64::NAN)
     } else if v > 0.0 {
-        quote!(::core::f64::INFINITY)
+        quote!(f64::INFINITY)
     } else {
-        quote!(::core::f64::NEG_INFINITY)
+        quote!(f64::NEG_INFINITY)
     };
     quote!(T::from_f64(#lit))
 }
