@@ -11,25 +11,37 @@ use codespan_reporting::diagnostic as cs;
 use codespan_reporting::files::SimpleFile;
 use codespan_reporting::term;
 
+/// How serious a diagnostic is, ordered from a note to an error.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Severity {
     /// A fact worth reporting: a value liectl chose, say.
     Note,
+    /// A problem worth fixing that does not stop the pipeline.
     Warning,
+    /// A problem that stops the pipeline at the next [`Diagnostics::barrier`].
     Error,
 }
 
+/// A place in the file, with what is said about it there.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Label {
+    /// The bytes it underlines.
     pub span: Span,
+    /// What it says there (the local fact).
     pub message: String,
+    /// Whether it is the place the message is about, rather than a related one.
     pub primary: bool,
 }
 
+/// An error, a warning or a note: a message, the places it points at, and its `help:` and
+/// `note:` lines.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Diagnostic {
+    /// Error, warning or note.
     pub severity: Severity,
+    /// The headline: lowercase, with no trailing period.
     pub message: String,
+    /// The places it points at, in the order they were added.
     pub labels: Vec<Label>,
     /// `help:` lines: how to fix it.
     pub help: Vec<String>,
@@ -38,6 +50,7 @@ pub struct Diagnostic {
 }
 
 impl Diagnostic {
+    /// An error with this message and nothing else yet.
     pub fn error(message: impl Into<String>) -> Diagnostic {
         Diagnostic {
             severity: Severity::Error,
@@ -48,10 +61,12 @@ impl Diagnostic {
         }
     }
 
+    /// A warning with this message and nothing else yet.
     pub fn warning(message: impl Into<String>) -> Diagnostic {
         Diagnostic { severity: Severity::Warning, ..Diagnostic::error(message) }
     }
 
+    /// A note ([`Severity::Note`]) with this message and nothing else yet.
     pub fn info(message: impl Into<String>) -> Diagnostic {
         Diagnostic { severity: Severity::Note, ..Diagnostic::error(message) }
     }
@@ -68,16 +83,19 @@ impl Diagnostic {
         self
     }
 
+    /// Adds a `help:` line: how to fix it.
     pub fn help(mut self, help: impl Into<String>) -> Diagnostic {
         self.help.push(help.into());
         self
     }
 
+    /// Adds a `note:` line: a fact that explains it.
     pub fn note(mut self, note: impl Into<String>) -> Diagnostic {
         self.notes.push(note.into());
         self
     }
 
+    /// Whether it is an error.
     pub fn is_error(&self) -> bool {
         self.severity == Severity::Error
     }
@@ -131,6 +149,7 @@ impl Diagnostics {
         self.list.push(diagnostic);
     }
 
+    /// Whether any error was reported.
     pub fn has_errors(&self) -> bool {
         self.list.iter().any(Diagnostic::is_error)
     }
@@ -140,30 +159,37 @@ impl Diagnostics {
         if self.has_errors() { Err(Failed) } else { Ok(()) }
     }
 
+    /// Every diagnostic, in their current order.
     pub fn iter(&self) -> impl Iterator<Item = &Diagnostic> {
         self.list.iter()
     }
 
+    /// The errors.
     pub fn errors(&self) -> impl Iterator<Item = &Diagnostic> {
         self.list.iter().filter(|d| d.is_error())
     }
 
+    /// The warnings.
     pub fn warnings(&self) -> impl Iterator<Item = &Diagnostic> {
         self.list.iter().filter(|d| d.severity == Severity::Warning)
     }
 
+    /// The notes ([`Severity::Note`]).
     pub fn notes(&self) -> impl Iterator<Item = &Diagnostic> {
         self.list.iter().filter(|d| d.severity == Severity::Note)
     }
 
+    /// How many diagnostics were pushed (duplicates counted once).
     pub fn len(&self) -> usize {
         self.list.len()
     }
 
+    /// Whether none was pushed.
     pub fn is_empty(&self) -> bool {
         self.list.is_empty()
     }
 
+    /// The diagnostics, in their current order.
     pub fn into_vec(self) -> Vec<Diagnostic> {
         self.list
     }

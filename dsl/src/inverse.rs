@@ -50,7 +50,10 @@ pub enum NoClosedForm {
     /// Closed forms are tried for 2x2 and 3x3 only (the runtime inverts larger ones).
     Size(usize),
     /// The determinant to check is larger (as a tree) than [`EXPAND_LIMIT`](crate::sym::cost::EXPAND_LIMIT).
-    TooLarge { nodes: u64 },
+    TooLarge {
+        /// The determinant's size as a tree, in nodes.
+        nodes: u64,
+    },
     /// No identity det N = c d^(m-1) holds (or none shows without trigonometric rules).
     NoIdentity,
 }

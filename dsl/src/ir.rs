@@ -27,7 +27,10 @@ pub struct ModelIr {
     /// L_f^k h for k = 0..=r_i of each output in turn (the reference's layout), then the
     /// decoupling matrix row by row.
     pub lie: Program,
+    /// How many reference entries a step reads: r_i + 1 per output (y_i* and its first r_i
+    /// derivatives), in the layout of `lie`.
     pub ref_len: usize,
+    /// Each synthesized controller's step, in the order of the controllers.
     pub controllers: Vec<ControllerIr>,
     /// Symbols of the reference entries (`$ref0`, ...), in order.
     pub reference_symbols: Vec<SymbolId>,
@@ -55,6 +58,7 @@ impl ModelIr {
 /// Where [`ModelIr::non_finite_constant`] found one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Overflow {
+    /// The dynamics: x' = f + g u, with or without the disturbances, or the plant's f and g.
     Dynamics,
     /// The outputs or their Lie derivatives.
     Outputs,
@@ -62,11 +66,14 @@ pub enum Overflow {
     Controller(usize),
 }
 
+/// One controller lowered: the program of its step and how the runtime finishes it.
 #[derive(Clone, Debug)]
 pub struct ControllerIr {
+    /// The synthesized controller it was lowered from.
     pub controller: Controller,
     /// The model-specific half of the step; its outputs are listed by [`Finish`].
     pub program: Program,
+    /// How the runtime turns the program's outputs into the input.
     pub finish: Finish,
     /// Whether the program's decoupling block is A(x)^-1 (in closed form,
     /// [`Analysis::inverse`]), row by row, rather than A(x): cheaper when it simplifies, as
@@ -86,12 +93,25 @@ pub struct ControllerIr {
 pub enum Finish {
     /// Outputs: [numerator v_i - L_f^r_i h_i per output, A, e_0 per output]. `c0` per
     /// output with an integral.
-    Fl { integral: Option<Vec<Number>> },
+    Fl {
+        /// The integral gain `c0` of each output, when the law has an integral.
+        integral: Option<Vec<Number>>,
+    },
     /// Outputs: [σ per output, numerator per output (the equivalent control's, else 0), A,
     /// e_0 per output]. `a`, `w` (and `α_0` with the integral) per output.
-    Sta { a: Vec<Number>, w: Vec<Number>, integral: Option<Vec<Number>> },
+    Sta {
+        /// The gain `a` of each output.
+        a: Vec<Number>,
+        /// The gain `W` of each output.
+        w: Vec<Number>,
+        /// The surface coefficient `α_0` of each output, when the law has an integral.
+        integral: Option<Vec<Number>>,
+    },
     /// Outputs: [base = -k_p e - k_d e', e].
-    Pid { ki: Number },
+    Pid {
+        /// The integral gain (0: no integral).
+        ki: Number,
+    },
 }
 
 /// Lowers a synthesized model to programs.
@@ -165,6 +185,7 @@ pub fn lower(model: &mut Model, analysis: &Analysis, controllers: &[Controller])
 /// `f_i + g_i,j u_j` over those terms in this order, so they compute the same bits.
 #[derive(Clone, Debug)]
 pub struct PlantProgram {
+    /// The program, its outputs laid out as above.
     pub program: Program,
     /// The symbols that vary: the states, then the disturbances.
     pub varying: Vec<SymbolId>,

@@ -20,6 +20,8 @@
 //! **Architecture invariant:** only [`emit`] and [`macro_entry`] touch `syn`, `quote` and
 //! `proc_macro2`, so everything else is testable without rustc.
 
+#![warn(missing_docs)]
+
 pub mod check;
 pub mod diag;
 pub mod emit;
@@ -45,9 +47,13 @@ use std::time::Instant;
 /// the warnings found on the way.
 #[derive(Debug)]
 pub struct Analyzed {
+    /// The checked model; its arena holds every expression derived from it.
     pub model: model::Model,
+    /// The Lie-derivative analysis of its outputs.
     pub analysis: lie::Analysis,
+    /// The synthesized laws, one per `controller` block, in file order.
     pub controllers: Vec<synth::Controller>,
+    /// The warnings and notes found on the way (an analysed model has no errors).
     pub diagnostics: Diagnostics,
     /// What each phase cost (the analysis's own phases among them), and what any phase
     /// left undone.
@@ -57,7 +63,9 @@ pub struct Analyzed {
 /// An analysed model lowered to the programs code generation emits.
 #[derive(Debug)]
 pub struct Compiled {
+    /// The analysed model the programs were lowered from.
     pub analyzed: Analyzed,
+    /// The straight-line programs of its plant, outputs and controllers.
     pub ir: ir::ModelIr,
 }
 

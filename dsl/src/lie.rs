@@ -25,9 +25,12 @@ const SEARCH_POINTS: usize = 4096;
 /// The half-width of the interval searched for a state with no declared or given range.
 pub const DEFAULT_HALF_WIDTH: f64 = 10.0;
 
+/// What the analysis found for one output h.
 #[derive(Clone, Debug)]
 pub struct OutputAnalysis {
+    /// The output's name.
     pub name: String,
+    /// Its relative degree r: the first k with some L_gj L_f^(k-1) h not identically zero.
     pub relative_degree: usize,
     /// `lf[k]` is L_f^k h for k = 0..=r.
     pub lf: Vec<ExprId>,
@@ -43,14 +46,25 @@ pub enum Singularity {
     /// A constant that is zero for the file's parameter values.
     ZeroForTheseParameters,
     /// Changes sign in the box: it vanishes at (about) this state.
-    SignChange { at: Vec<f64> },
+    SignChange {
+        /// The state, one value per state.
+        at: Vec<f64>,
+    },
     /// Does not change sign but comes within `ratio` of zero (relative to its largest
     /// magnitude in the box) at this state.
-    NearZero { at: Vec<f64>, ratio: f64 },
+    NearZero {
+        /// The state, one value per state.
+        at: Vec<f64>,
+        /// Its smallest magnitude found over its largest in the box.
+        ratio: f64,
+    },
 }
 
+/// The analysis of a model's outputs: Lie derivatives, relative degrees, the decoupling
+/// matrix, where it can vanish, and the zero dynamics.
 #[derive(Clone, Debug)]
 pub struct Analysis {
+    /// Each output's derivatives, in `output` order.
     pub outputs: Vec<OutputAnalysis>,
     /// `decoupling[i][j]` = L_gj L_f^(r_i - 1) h_i.
     pub decoupling: Vec<Vec<ExprId>>,
@@ -60,27 +74,37 @@ pub struct Analysis {
     /// A(x)^-1 row by row, for a 2x2 or 3x3 A whose inverse simplifies
     /// ([`crate::inverse`]: A^-1 = J K^-1 D(q) for links driven through springs).
     pub inverse: Option<Vec<Vec<ExprId>>>,
+    /// Each output's relative degree r_i, in `output` order.
     pub relative_degree: Vec<usize>,
     /// `n - sum r_i` (0 when full-state linearizable).
     pub zero_dynamics_dimension: usize,
     /// For a square model with zero dynamics: their linearization at the operating point
     /// (the `operating` line's, or x = 0) and whether it is stable.
     pub zero_dynamics: Option<crate::zero_dynamics::ZeroDynamics>,
+    /// Whether the model is square and its relative degrees add up to n (no zero dynamics).
     pub full_state_linearizable: bool,
+    /// Where the decoupling term (the determinant, with several outputs) can vanish in the
+    /// searched box; [`Singularity::None`] for a model that is not square.
     pub singularity: Singularity,
     /// The box searched: per state (lower, upper, where it came from).
     pub search_box: Vec<(f64, f64, BoxSource)>,
 }
 
+/// Where a state's search interval came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BoxSource {
+    /// The state's interval in the file (`in [lower, upper]`).
     Declared,
+    /// Given on the command line ([`Options::search_box`]).
     CommandLine,
     /// The state is an angle (it appears only inside periodic functions): one period.
     Angle,
+    /// None of the others: ±[`DEFAULT_HALF_WIDTH`].
     Default,
 }
 
+/// What the analysis takes from outside the file: search intervals, parameter values,
+/// and a work budget.
 #[derive(Clone, Debug)]
 pub struct Options {
     /// Search intervals given on the command line, by state name.

@@ -14,6 +14,9 @@ use crate::source::SourceFile;
 use proc_macro2::{Span, TokenStream};
 use quote::quote;
 
+/// The `model!` macro: a string literal is the path of a model file (relative to
+/// `CARGO_MANIFEST_DIR`), anything else the model written inline. Expands to the generated
+/// module, or to the diagnostics as `compile_error!`s.
 pub fn model(input: TokenStream) -> TokenStream {
     match syn::parse2::<syn::LitStr>(input.clone()) {
         Ok(path) => from_path(&path),

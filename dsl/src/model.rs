@@ -9,18 +9,28 @@ use crate::source::Span;
 use crate::sym::{ExprId, Exprs, Number, SymbolId};
 use crate::syntax::ast;
 
+/// A checked model: its declarations, the dynamics split into `f` and `g`, its outputs
+/// and its `controller` blocks, all in one expression arena.
 #[derive(Debug)]
 pub struct Model {
+    /// The name on the `model` line.
     pub name: String,
+    /// The title on the `model` line, if it has one.
     pub title: Option<String>,
+    /// The arena every expression of the model (and of its analysis) is stored in.
     pub exprs: Exprs,
+    /// The `param`s, in file order.
     pub params: Vec<Param>,
+    /// The `const`s, each after the constants its value uses.
     pub consts: Vec<Const>,
+    /// The states, in declaration order: the order of the state vector.
     pub states: Vec<Variable>,
+    /// The inputs, in declaration order.
     pub inputs: Vec<Variable>,
     /// Exogenous signals (`disturbance d`): the plant sees them, controllers do not. The
     /// analysis takes them as zero.
     pub disturbances: Vec<Variable>,
+    /// The `let`s.
     pub lets: Vec<Let>,
     /// The drift, one entry per state; it may mention the disturbances.
     pub f: Vec<ExprId>,
@@ -28,7 +38,9 @@ pub struct Model {
     pub g: Vec<Vec<ExprId>>,
     /// Where each state's equation was written (the `der` line, or the `f` vector element).
     pub equation_spans: Vec<Span>,
+    /// The outputs, in file order.
     pub outputs: Vec<Output>,
+    /// The `controller` blocks, in file order.
     pub controllers: Vec<Controller>,
     /// What a `lagrangian` block derived, for `liectl inspect --explain`.
     pub mechanics: Option<Mechanics>,
@@ -53,6 +65,7 @@ pub struct OperatingPoint {
 pub struct Mechanics {
     /// The generalized coordinates, in `coords` order.
     pub coordinates: Vec<String>,
+    /// L, kinetic minus potential energy.
     pub lagrangian: ExprId,
     /// The generalized force on each coordinate (0 where none is given).
     pub forces: Vec<ExprId>,
@@ -77,23 +90,34 @@ pub struct Mechanics {
 /// (expanded where that is a single term, else as the cofactor expansion formed it).
 #[derive(Clone, Debug)]
 pub struct MassBlock {
+    /// The block's coordinates.
     pub coordinates: Vec<usize>,
+    /// The block's determinant.
     pub determinant: ExprId,
 }
 
+/// A `param`: a value fixed over a run, a symbol in the derivation.
 #[derive(Clone, Debug)]
 pub struct Param {
+    /// Its name.
     pub name: String,
+    /// Its symbol in the arena.
     pub symbol: SymbolId,
     /// The default value from the file (exact where the file's literal is).
     pub value: Number,
+    /// Where its name is written.
     pub span: Span,
 }
 
+/// A `const`: a number folded into the expressions that use it (unless constants are kept
+/// symbolic).
 #[derive(Clone, Debug)]
 pub struct Const {
+    /// Its name.
     pub name: String,
+    /// Its value, folded from numbers and earlier constants.
     pub value: Number,
+    /// Where its name is written.
     pub span: Span,
     /// The symbol the model's expressions use for it when its constants are kept
     /// symbolic ([`crate::check::model_with`]); `None` when they hold its number.
@@ -104,45 +128,64 @@ pub struct Const {
 /// the operating range of a state).
 #[derive(Clone, Debug)]
 pub struct Variable {
+    /// Its name.
     pub name: String,
+    /// Its symbol in the arena.
     pub symbol: SymbolId,
+    /// The declared interval `(lower, upper)`, at the file's parameter values; `None` without
+    /// one (and always for a disturbance).
     pub range: Option<(f64, f64)>,
+    /// Where its name is declared.
     pub span: Span,
 }
 
+/// A `let`: a named expression, inlined wherever it is used.
 #[derive(Clone, Debug)]
 pub struct Let {
+    /// Its name.
     pub name: String,
     /// The definition with every name in it resolved (lets inlined).
     pub value: ExprId,
+    /// Where its name is written.
     pub span: Span,
 }
 
+/// An output y = h(x), a function of the state alone.
 #[derive(Clone, Debug)]
 pub struct Output {
+    /// Its name.
     pub name: String,
+    /// h(x), every name in it resolved, expanded where that is within the work budget.
     pub expr: ExprId,
+    /// Where its name is written.
     pub span: Span,
 }
 
 /// A `controller` block as written; synthesis gives it meaning.
 #[derive(Clone, Debug)]
 pub struct Controller {
+    /// The block's name (`controller NAME : kind`).
     pub name: ast::Ident,
+    /// Its kind (`fl`, `sta` or `pid`).
     pub kind: ast::Ident,
+    /// Its `key = value` settings, in order.
     pub entries: Vec<ast::Entry>,
+    /// The whole block.
     pub span: Span,
 }
 
 impl Model {
+    /// The states' symbols, in state order.
     pub fn state_symbols(&self) -> Vec<SymbolId> {
         self.states.iter().map(|s| s.symbol).collect()
     }
 
+    /// The inputs' symbols, in input order.
     pub fn input_symbols(&self) -> Vec<SymbolId> {
         self.inputs.iter().map(|s| s.symbol).collect()
     }
 
+    /// The disturbances' symbols, in declaration order.
     pub fn disturbance_symbols(&self) -> Vec<SymbolId> {
         self.disturbances.iter().map(|s| s.symbol).collect()
     }
@@ -171,10 +214,12 @@ impl Model {
         self.params.iter().map(|p| p.symbol).chain(self.const_symbols().map(|(s, _)| s)).collect()
     }
 
+    /// The parameter called `name`.
     pub fn param(&self, name: &str) -> Option<&Param> {
         self.params.iter().find(|p| p.name == name)
     }
 
+    /// The index of the state called `name`.
     pub fn state_index(&self, name: &str) -> Option<usize> {
         self.states.iter().position(|s| s.name == name)
     }

@@ -7,9 +7,13 @@ use std::time::Instant;
 /// that is its peak), and why it gave something up, if it did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Phase {
+    /// The phase's name, as reports print it.
     pub name: &'static str,
+    /// How long it took, in seconds (0 for a phase that was only noted).
     pub seconds: f64,
+    /// The arena's size after it, in nodes.
     pub nodes: usize,
+    /// Why it gave something up, if it did.
     pub note: Option<String>,
 }
 

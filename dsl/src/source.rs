@@ -9,11 +9,14 @@ use std::ops::Range;
 /// A byte range `start..end` into a [`SourceFile`]'s text.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Span {
+    /// The offset of the first byte.
     pub start: u32,
+    /// The offset one past the last byte.
     pub end: u32,
 }
 
 impl Span {
+    /// The span `start..end`, byte offsets.
     pub fn new(start: usize, end: usize) -> Span {
         Span { start: start as u32, end: end as u32 }
     }
@@ -23,6 +26,7 @@ impl Span {
         Span { start: self.start.min(other.start), end: self.end.max(other.end) }
     }
 
+    /// The span as a byte range, for slicing the text.
     pub fn range(self) -> Range<usize> {
         self.start as usize..self.end as usize
     }
@@ -35,7 +39,14 @@ pub enum ReadError {
     Io(std::io::Error),
     /// The file is not UTF-8 text: the file decoded with the invalid bytes replaced, and
     /// where the first of them (`byte`) is.
-    NotUtf8 { file: SourceFile, at: Span, byte: u8 },
+    NotUtf8 {
+        /// The file, its text decoded with the invalid bytes replaced.
+        file: SourceFile,
+        /// The replacement character of the first invalid byte, in that text.
+        at: Span,
+        /// The first invalid byte.
+        byte: u8,
+    },
 }
 
 impl ReadError {
@@ -67,7 +78,9 @@ impl std::fmt::Display for ReadError {
 /// offset of each line start.
 #[derive(Clone, Debug)]
 pub struct SourceFile {
+    /// The display name: the path as the user gave it.
     pub name: String,
+    /// The text, without a leading byte order mark.
     pub text: String,
     line_starts: Vec<usize>,
 }
@@ -102,6 +115,7 @@ impl SourceFile {
         }
     }
 
+    /// The byte offset of each line's start, the first 0.
     pub fn line_starts(&self) -> &[usize] {
         &self.line_starts
     }

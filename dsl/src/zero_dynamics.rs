@@ -32,21 +32,32 @@ pub struct ZeroDynamics {
     pub state: Vec<f64>,
     /// The operating point's input u0 (0 where x0 is not an equilibrium).
     pub input: Vec<f64>,
+    /// What the linearization says.
     pub verdict: Verdict,
 }
 
+/// The outcome of the zero-dynamics check.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Verdict {
     /// The eigenvalues (real, imaginary) of the linearized zero dynamics, and what they say.
-    Eigenvalues { values: Vec<(f64, f64)>, stability: Stability },
+    Eigenvalues {
+        /// Each eigenvalue, `(real part, imaginary part)`.
+        values: Vec<(f64, f64)>,
+        /// What they say.
+        stability: Stability,
+    },
     /// f(x0) + g(x0) u0 is not 0 for any u0: the residual's largest entry.
-    NotAnEquilibrium { residual: f64 },
+    NotAnEquilibrium {
+        /// The residual's largest entry, in magnitude.
+        residual: f64,
+    },
     /// The decoupling matrix is singular at the operating point.
     SingularDecoupling,
     /// A decomposition did not converge, or the linearization is not finite at x0.
     NoConvergence,
 }
 
+/// How the linearized zero dynamics behave.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stability {
     /// Every eigenvalue has a negative real part: minimum phase at the operating point.

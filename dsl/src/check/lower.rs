@@ -217,12 +217,14 @@ enum Function {
     Func(Func),
 }
 
+/// The functions of the model language, `sqrt` among them.
 pub const FUNCTION_NAMES: &[&str] = &["sin", "cos", "tan", "exp", "ln", "sqrt", "sinh", "cosh", "tanh", "atan"];
 
 fn function(name: &str) -> Option<Function> {
     if name == "sqrt" { Some(Function::Sqrt) } else { Func::from_name(name).map(Function::Func) }
 }
 
+/// Whether `name` is a function of the model language.
 pub fn is_function(name: &str) -> bool {
     function(name).is_some()
 }

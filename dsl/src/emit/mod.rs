@@ -29,7 +29,9 @@ pub enum Mode {
 /// The float type `liectl emit --float` names in its type aliases.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Float {
+    /// `f32`, single precision.
     F32,
+    /// `f64`, double precision.
     F64,
 }
 

@@ -179,6 +179,7 @@ impl<'a> Builder<'a> {
         &self.state.program
     }
 
+    /// The program built, with `outputs` as its outputs.
     pub fn finish(mut self, outputs: Vec<Operand>) -> Program {
         self.state.program.outputs = outputs;
         self.state.program

@@ -14,30 +14,45 @@
 use super::number::Number;
 use rustc_hash::FxHashMap as HashMap;
 
+/// An expression: the index of its node in the [`Exprs`] arena (equal ids, equal
+/// expressions).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct ExprId(pub u32);
 
+/// A symbol of the arena (a parameter, state, input, or one the pipeline makes), numbered
+/// in creation order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SymbolId(pub u32);
 
 /// The functions of the model language (`sqrt` is a power).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Func {
+    /// `sin`
     Sin,
+    /// `cos`
     Cos,
+    /// `tan`
     Tan,
+    /// `exp`
     Exp,
+    /// `ln`, the natural logarithm.
     Ln,
+    /// `sinh`
     Sinh,
+    /// `cosh`
     Cosh,
+    /// `tanh`
     Tanh,
+    /// `atan`
     Atan,
 }
 
 impl Func {
+    /// Every function, in declaration order.
     pub const ALL: [Func; 9] =
         [Func::Sin, Func::Cos, Func::Tan, Func::Exp, Func::Ln, Func::Sinh, Func::Cosh, Func::Tanh, Func::Atan];
 
+    /// Its name in the model language.
     pub fn name(self) -> &'static str {
         match self {
             Func::Sin => "sin",
@@ -52,6 +67,7 @@ impl Func {
         }
     }
 
+    /// The function called `name` in the model language (not `sqrt`, which is a power).
     pub fn from_name(name: &str) -> Option<Func> {
         Func::ALL.into_iter().find(|f| f.name() == name)
     }
@@ -75,18 +91,28 @@ impl Func {
     }
 }
 
+/// One node of the arena: a number, π, a symbol, or an operation on earlier nodes.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub enum Node {
+    /// A number.
     Num(Number),
+    /// π.
     Pi,
+    /// A symbol.
     Sym(SymbolId),
+    /// A sum of at least two terms, none a sum.
     Add(Box<[ExprId]>),
+    /// A product of at least two factors, none a product.
     Mul(Box<[ExprId]>),
+    /// `base ^ exponent`; the exponent is never 0 or 1.
     Pow(ExprId, ExprId),
+    /// A function of one argument.
     Call(Func, ExprId),
 }
 
 impl Node {
+    /// The terms or factors, a call's argument, or a power's base: not its exponent
+    /// ([`Node::for_each_child`] visits both).
     pub fn children(&self) -> &[ExprId] {
         match self {
             Node::Add(c) | Node::Mul(c) => c,
@@ -160,6 +186,7 @@ pub struct Exprs {
 }
 
 impl Exprs {
+    /// An empty arena.
     pub fn new() -> Exprs {
         Exprs::default()
     }
@@ -176,18 +203,22 @@ impl Exprs {
         id
     }
 
+    /// The symbol called `name`, if it was created.
     pub fn lookup_symbol(&self, name: &str) -> Option<SymbolId> {
         self.by_name.get(name).copied()
     }
 
+    /// The name of the symbol `id`.
     pub fn symbol_name(&self, id: SymbolId) -> &str {
         &self.names[id.0 as usize]
     }
 
+    /// How many symbols were created.
     pub fn symbol_count(&self) -> usize {
         self.names.len()
     }
 
+    /// The node `id` stands for.
     pub fn node(&self, id: ExprId) -> &Node {
         &self.nodes[id.0 as usize]
     }
@@ -197,6 +228,7 @@ impl Exprs {
         self.nodes.len()
     }
 
+    /// Whether the arena holds no node.
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
     }
@@ -257,6 +289,7 @@ impl Exprs {
         out
     }
 
+    /// The number `e` is, if it is one.
     pub fn as_number(&self, e: ExprId) -> Option<Number> {
         match self.node(e) {
             Node::Num(n) => Some(*n),
@@ -264,6 +297,7 @@ impl Exprs {
         }
     }
 
+    /// Whether `e` is the number 0.
     pub fn is_zero(&self, e: ExprId) -> bool {
         self.as_number(e).is_some_and(Number::is_zero)
     }

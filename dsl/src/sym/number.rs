@@ -9,10 +9,13 @@
 use std::cmp::Ordering;
 use std::hash::{Hash, Hasher};
 
+/// A number of the engine: an exact rational, or an `f64` once exactness is lost.
 #[derive(Clone, Copy, Debug)]
 pub enum Number {
     /// `num / den`, in lowest terms, `den > 0`.
     Rational(i128, i128),
+    /// A value held as `f64`: exactness was lost (an overflow, a literal too long for
+    /// `i128`), or it was given as one.
     Float(f64),
 }
 
@@ -51,11 +54,16 @@ fn gcd(a: i128, b: i128) -> i128 {
 // may fall back to a float, and the names keep that visible where the symbolic code uses it.
 #[allow(clippy::should_implement_trait)]
 impl Number {
+    /// 0.
     pub const ZERO: Number = Number::Rational(0, 1);
+    /// 1.
     pub const ONE: Number = Number::Rational(1, 1);
+    /// -1.
     pub const MINUS_ONE: Number = Number::Rational(-1, 1);
+    /// 1/2.
     pub const HALF: Number = Number::Rational(1, 2);
 
+    /// The integer `n`, exactly.
     pub fn int(n: i64) -> Number {
         Number::Rational(n as i128, 1)
     }
@@ -104,10 +112,12 @@ impl Number {
         Some(exact.unwrap_or(Number::Float(float)))
     }
 
+    /// `value` exactly if it is an integer of magnitude below 1e15, else as a float.
     pub fn from_f64(value: f64) -> Number {
         if value.fract() == 0.0 && value.abs() < 1e15 { Number::int(value as i64) } else { Number::Float(value) }
     }
 
+    /// The value as `f64` (a rational's numerator divided by its denominator, each as `f64`).
     pub fn to_f64(self) -> f64 {
         match self {
             Number::Rational(n, d) => n as f64 / d as f64,
@@ -115,10 +125,12 @@ impl Number {
         }
     }
 
+    /// Whether it is an exact rational.
     pub fn is_exact(self) -> bool {
         matches!(self, Number::Rational(..))
     }
 
+    /// Whether it is 0.
     pub fn is_zero(self) -> bool {
         match self {
             Number::Rational(n, _) => n == 0,
@@ -126,10 +138,12 @@ impl Number {
         }
     }
 
+    /// Whether it is 1, exact or as a float.
     pub fn is_one(self) -> bool {
         self == Number::ONE || self == Number::Float(1.0)
     }
 
+    /// Whether it is less than 0.
     pub fn is_negative(self) -> bool {
         match self {
             Number::Rational(n, _) => n < 0,
@@ -145,10 +159,12 @@ impl Number {
         }
     }
 
+    /// The absolute value.
     pub fn abs(self) -> Number {
         if self.is_negative() { self.neg() } else { self }
     }
 
+    /// The negation.
     pub fn neg(self) -> Number {
         match self {
             Number::Rational(n, d) => match n.checked_neg() {
@@ -159,6 +175,7 @@ impl Number {
         }
     }
 
+    /// The sum, exact where it fits an `i128` rational, else a float.
     pub fn add(self, other: Number) -> Number {
         if let (Number::Rational(a, b), Number::Rational(c, d)) = (self, other) {
             let exact = (|| {
@@ -173,10 +190,12 @@ impl Number {
         Number::Float(self.to_f64() + other.to_f64())
     }
 
+    /// The difference, `self + (-other)`.
     pub fn sub(self, other: Number) -> Number {
         self.add(other.neg())
     }
 
+    /// The product, exact where it fits an `i128` rational, else a float.
     pub fn mul(self, other: Number) -> Number {
         if let (Number::Rational(a, b), Number::Rational(c, d)) = (self, other) {
             let exact = (|| {
@@ -192,6 +211,7 @@ impl Number {
         Number::Float(self.to_f64() * other.to_f64())
     }
 
+    /// The reciprocal (that of 0 is a non-finite float).
     pub fn recip(self) -> Number {
         match self {
             Number::Rational(n, d) => Number::rational(d, n),
@@ -199,6 +219,7 @@ impl Number {
         }
     }
 
+    /// The quotient, `self * other.recip()`.
     pub fn div(self, other: Number) -> Number {
         self.mul(other.recip())
     }

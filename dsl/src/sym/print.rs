@@ -26,7 +26,9 @@ enum Prec {
 /// node it was printed from.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Shared {
+    /// The shared subexpressions, `(name, text)`, each naming only earlier ones.
     pub lets: Vec<(String, String)>,
+    /// Each root's text, in the order the roots were given.
     pub roots: Vec<String>,
 }
 

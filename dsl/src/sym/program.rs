@@ -10,26 +10,37 @@ use rustc_hash::FxHashMap as HashMap;
 /// An operand: a constant, a symbol (state, input, parameter), or an earlier result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Operand {
+    /// A constant.
     Const(Number),
+    /// A symbol's value.
     Symbol(SymbolId),
     /// The result of instruction `i`.
     Temp(u32),
 }
 
+/// One instruction of a [`Program`]: a machine-level operation on operands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Op {
+    /// `a + b`
     Add(Operand, Operand),
+    /// `a - b`
     Sub(Operand, Operand),
+    /// `a * b`
     Mul(Operand, Operand),
+    /// `a / b`
     Div(Operand, Operand),
+    /// `-a`
     Neg(Operand),
+    /// `sqrt(a)`
     Sqrt(Operand),
     /// `a^b` for a non-integer, non-half exponent.
     Powf(Operand, Operand),
+    /// A function of the model language at `a`.
     Call(Func, Operand),
 }
 
 impl Op {
+    /// The operands, in order.
     pub fn operands(&self) -> Vec<Operand> {
         match *self {
             Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Powf(a, b) => vec![a, b],
@@ -66,7 +77,9 @@ fn fixed_operand(o: Operand, invariant: &impl Fn(SymbolId) -> bool, fixed: &[boo
 /// constants and earlier temporaries; `outputs` are the roots it was built for.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Program {
+    /// The instructions; the result of `instructions[i]` is [`Operand::Temp`] `i`.
     pub instructions: Vec<Op>,
+    /// The values the program computes, one per root.
     pub outputs: Vec<Operand>,
 }
 
@@ -223,14 +236,22 @@ impl Program {
     }
 }
 
+/// A program's operations by kind ([`Program::operation_counts`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct OperationCounts {
+    /// Additions and subtractions.
     pub add: usize,
+    /// Multiplications.
     pub mul: usize,
+    /// Divisions.
     pub div: usize,
+    /// Negations.
     pub neg: usize,
+    /// Square roots.
     pub sqrt: usize,
+    /// Other powers ([`Op::Powf`]).
     pub powf: usize,
+    /// Function calls.
     pub call: usize,
 }
 

@@ -25,13 +25,16 @@ pub enum Symmetry {
     Odd,
     /// `f(-x) = f(x)`
     Even,
+    /// Neither: a negated argument is kept inside.
     None,
 }
 
 /// One function's identities, as data: `("sin", Odd, value at 0, inverse)`.
 #[derive(Clone, Copy, Debug)]
 pub struct FunctionRule {
+    /// The function.
     pub func: Func,
+    /// How it treats a negated argument.
     pub symmetry: Symmetry,
     /// `f(0)`, if it is a rational number.
     pub at_zero: Option<Number>,
@@ -42,6 +45,7 @@ pub struct FunctionRule {
     pub at_pi: Option<Number>,
 }
 
+/// The identities of every [`Func`], one rule each.
 pub const FUNCTION_RULES: &[FunctionRule] = &[
     rule(Func::Sin, Symmetry::Odd, Some(Number::ZERO), None, Some(Number::ZERO)),
     rule(Func::Cos, Symmetry::Even, Some(Number::ONE), None, Some(Number::MINUS_ONE)),
@@ -69,26 +73,32 @@ fn function_rule(func: Func) -> &'static FunctionRule {
 }
 
 impl Exprs {
+    /// The number `n`.
     pub fn num(&mut self, n: Number) -> ExprId {
         self.intern(Node::Num(n))
     }
 
+    /// The integer `n`.
     pub fn int(&mut self, n: i64) -> ExprId {
         self.num(Number::int(n))
     }
 
+    /// The number 0.
     pub fn zero(&mut self) -> ExprId {
         self.num(Number::ZERO)
     }
 
+    /// The number 1.
     pub fn one(&mut self) -> ExprId {
         self.num(Number::ONE)
     }
 
+    /// π.
     pub fn pi(&mut self) -> ExprId {
         self.intern(Node::Pi)
     }
 
+    /// The symbol `symbol` as an expression.
     pub fn sym(&mut self, symbol: super::expr::SymbolId) -> ExprId {
         self.intern(Node::Sym(symbol))
     }
@@ -99,31 +109,37 @@ impl Exprs {
         self.sym(s)
     }
 
+    /// `-a`, built as `-1 * a`.
     pub fn neg(&mut self, a: ExprId) -> ExprId {
         let m = self.num(Number::MINUS_ONE);
         self.mul(&[m, a])
     }
 
+    /// `a - b`, built as `a + -1 * b`.
     pub fn sub(&mut self, a: ExprId, b: ExprId) -> ExprId {
         let nb = self.neg(b);
         self.add(&[a, nb])
     }
 
+    /// `a / b`, built as `a * b^-1`.
     pub fn div(&mut self, a: ExprId, b: ExprId) -> ExprId {
         let m = self.num(Number::MINUS_ONE);
         let inv = self.pow(b, m);
         self.mul(&[a, inv])
     }
 
+    /// `sqrt(a)`, built as `a^(1/2)`.
     pub fn sqrt(&mut self, a: ExprId) -> ExprId {
         let half = self.num(Number::HALF);
         self.pow(a, half)
     }
 
+    /// `a + b`.
     pub fn add2(&mut self, a: ExprId, b: ExprId) -> ExprId {
         self.add(&[a, b])
     }
 
+    /// `a * b`.
     pub fn mul2(&mut self, a: ExprId, b: ExprId) -> ExprId {
         self.mul(&[a, b])
     }

@@ -7,8 +7,10 @@
 use crate::diag::{Diagnostic, Diagnostics};
 use crate::source::Span;
 
+/// What a token is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TokenKind {
+    /// A name; keywords are names too, told apart by the parser.
     Ident,
     /// A decimal or scientific number: `4`, `0.0136`, `2.5e-3`.
     Number,
@@ -16,25 +18,43 @@ pub enum TokenKind {
     Imaginary,
     /// A string literal, quotes included in the span.
     Str,
+    /// The end of a line (empty, at the line break), or a block comment that spans lines.
     Newline,
+    /// `(`
     LParen,
+    /// `)`
     RParen,
+    /// `[`
     LBracket,
+    /// `]`
     RBracket,
+    /// `{`
     LBrace,
+    /// `}`
     RBrace,
+    /// `,`
     Comma,
+    /// `;`
     Semicolon,
+    /// `:`
     Colon,
+    /// `.`
     Dot,
+    /// `=`
     Equals,
+    /// `+`
     Plus,
+    /// `-`
     Minus,
+    /// `*`
     Star,
+    /// `/`
     Slash,
+    /// `^`
     Caret,
     /// `'`, the time-derivative mark of a rate (`theta1'`).
     Prime,
+    /// The end of the text (an empty span there).
     Eof,
 }
 
@@ -69,9 +89,12 @@ impl TokenKind {
     }
 }
 
+/// A token: its kind and the bytes it covers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Token {
+    /// What it is.
     pub kind: TokenKind,
+    /// The bytes it covers.
     pub span: Span,
 }
 

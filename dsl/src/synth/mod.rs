@@ -34,13 +34,16 @@ use poly::{Poly, PolyError};
 pub struct Controller {
     /// The block's name (`fl`), and the generated type's (`Fl`).
     pub name: String,
+    /// The generated type's name.
     pub type_name: String,
+    /// The law, with its exact gains.
     pub law: Law,
     /// The smallest reciprocal condition number of the decoupling matrix a MIMO step
     /// accepts (`min_rcond`, default [`DEFAULT_MIN_RCOND`]).
     pub min_rcond: Number,
     /// The block as written, for the generated docs.
     pub source: String,
+    /// The whole block.
     pub span: Span,
 }
 
@@ -53,12 +56,42 @@ pub const DEFAULT_MIN_RCOND: &str = "1e-9";
 #[derive(Clone, Debug)]
 pub enum Law {
     /// Feedback linearization. `poly[i]` has degree r_i (r_i + 1 with `integral`).
-    Fl { integral: bool, poly: Vec<Poly> },
+    Fl {
+        /// Whether the error is integrated too (IFL, `integral = true`).
+        integral: bool,
+        /// Each output's characteristic polynomial.
+        poly: Vec<Poly>,
+    },
     /// Super-twisting on the surface `surface[i](d/dt)` applied to e_i (to ∫e_i with
     /// `integral`), with gains `w[i]` and `a[i]`.
-    Sta { integral: bool, surface: Vec<Poly>, w: Vec<Number>, a: Vec<Number>, equivalent: bool },
+    Sta {
+        /// Whether the surface acts on ∫e (ISTA, `integral = true`).
+        integral: bool,
+        /// Each output's surface polynomial.
+        surface: Vec<Poly>,
+        /// Each output's gain `W`.
+        w: Vec<Number>,
+        /// Each output's gain `a`.
+        a: Vec<Number>,
+        /// Whether the nominal equivalent control is added (`equivalent = true`).
+        equivalent: bool,
+    },
     /// PID on the expression `on` (a state or a `let`), tracking the first output's y*.
-    Pid { on: ExprId, on_name: String, rate: ExprId, kp: Number, ki: Number, kd: Number },
+    Pid {
+        /// The expression controlled.
+        on: ExprId,
+        /// Its name, as `on` gives it.
+        on_name: String,
+        /// L_f of it, its rate along the nominal drift, for the `kd` term (with `kd`, the input
+        /// is checked not to move it).
+        rate: ExprId,
+        /// The proportional gain.
+        kp: Number,
+        /// The integral gain.
+        ki: Number,
+        /// The derivative gain.
+        kd: Number,
+    },
 }
 
 impl Law {
@@ -106,6 +139,7 @@ impl Law {
         }
     }
 
+    /// Whether the law has an integral state (for `pid`, a nonzero `ki`).
     pub fn has_integral(&self) -> bool {
         match self {
             Law::Fl { integral, .. } | Law::Sta { integral, .. } => *integral,

@@ -8,22 +8,27 @@ use crate::syntax::ast::{Expr, ExprKind};
 /// A polynomial in `s` with exact coefficients, lowest power first.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Poly {
+    /// The coefficients, `coefficients[k]` that of `s^k`.
     pub coefficients: Vec<Number>,
 }
 
 impl Poly {
+    /// The degree (0 for a constant).
     pub fn degree(&self) -> usize {
         self.coefficients.len().saturating_sub(1)
     }
 
+    /// The coefficient of the highest power.
     pub fn leading(&self) -> Number {
         self.coefficients.last().copied().unwrap_or(Number::ZERO)
     }
 
+    /// The constant polynomial 1.
     pub fn one() -> Poly {
         Poly { coefficients: vec![Number::ONE] }
     }
 
+    /// The product.
     pub fn mul(&self, other: &Poly) -> Poly {
         let mut out = vec![Number::ZERO; self.coefficients.len() + other.coefficients.len() - 1];
         for (i, &a) in self.coefficients.iter().enumerate() {
@@ -121,12 +126,23 @@ fn number(c: &BigRational) -> Number {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum NotHurwitz {
     /// The coefficient of `s^power` is not positive (necessary for a Hurwitz polynomial).
-    Coefficient { power: usize, value: Number },
+    Coefficient {
+        /// The power of `s`.
+        power: usize,
+        /// Its coefficient.
+        value: Number,
+    },
     /// The first entry of the Routh array's row of `s^power` is not positive.
-    RouthRow { power: usize, value: Number },
+    RouthRow {
+        /// The power of `s` the row belongs to.
+        power: usize,
+        /// Its first entry.
+        value: Number,
+    },
 }
 
 impl NotHurwitz {
+    /// Why, as a sentence for a note.
     pub fn explain(self) -> String {
         match self {
             NotHurwitz::Coefficient { power, value } => format!(
