@@ -83,8 +83,9 @@ impl Compiled {
 /// A model's `const`s are folded into its expressions before anything is derived, which
 /// merges the numbers of a law into fewer terms (the paper's FL law: 30 operations folded
 /// against 37 with `param`s). But a large law can also lose the factored structure its
-/// symbols gave it: the two-link arm's FL law with every parameter `const` came to 497
-/// operations, against 284 with `param`s (before refactoring). So a model whose
+/// symbols gave it: the two-link arm's FL law with every parameter `const` comes to 493
+/// operations folded, against 278 with the constants kept as symbols (before
+/// refactoring). So a model whose
 /// constants are at least as many as its parameters is also compiled with its constants
 /// kept as symbols ([`check::model_with`], their numbers written in by the generated
 /// code), and the version whose steps do fewer operations is kept (the folded one on a

@@ -5,7 +5,7 @@
 //! The relative degree r of h is the first k with some L_gj L_f^(k-1) h not identically
 //! zero: then h^(r) = L_f^r h + sum_j (L_gj L_f^(r-1) h) u_j. "Identically zero" is
 //! decided symbolically (the canonical form is 0), else by evaluation at random states
-//! ([`crate::zero_test`]): a symbolic non-zero that evaluates to zero everywhere sampled,
+//! (`zero_test.rs`): a symbolic non-zero that evaluates to zero everywhere sampled,
 //! for generic parameter values too, is treated as zero, with a warning, since the
 //! simplifier does not know every identity. A term that exists but that the parameter
 //! values in force remove is a warning naming them (a 0), or an error where it overflows
@@ -329,7 +329,7 @@ fn analyze_output(
             let e = lie_derivative(&mut model.exprs, phi, gj, &states, context);
             lg.push(e);
         }
-        // error: the derivatives of `y` grew past 1000000 expression nodes
+        // error: the derivatives of `y` grew past 250000 expression nodes
         if model.exprs.len() > node_budget {
             let output = &model.outputs[index];
             diags.push(

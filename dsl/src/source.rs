@@ -59,7 +59,7 @@ impl ReadError {
                 file,
                 crate::diag::Diagnostic::error("this file is not UTF-8 text")
                     .at(*at, format!("the byte 0x{byte:02x} here is not UTF-8"))
-                    .help("save the file as UTF-8 (model files are text; names and comments may use any Unicode)"),
+                    .help("save the file as UTF-8 (model files are text: names are ASCII, comments and the title may use any Unicode)"),
             )),
         }
     }

@@ -71,8 +71,8 @@ impl<'a> ZeroTest<'a> {
         if in_force == Sampled::Nonzero {
             return Verdict::Nonzero;
         }
-        // NaN for generic values too (a square root of a negative number everywhere): as
-        // before generic values were tried, the values in force decide.
+        // Zero for generic values too, or not finite there either (a square root of a
+        // negative number everywhere): zero as far as sampling can tell.
         if self.sample(&program, &generic) != Sampled::Nonzero {
             return Verdict::Zero;
         }

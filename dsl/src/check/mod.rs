@@ -223,6 +223,15 @@ impl<'a> Checker<'a> {
                 }
                 ItemKind::Disturbance(decls) => {
                     for d in decls {
+                        // error: a disturbance has no range
+                        if let Some((lo, hi)) = &d.range {
+                            self.diags.push(
+                                Diagnostic::error(format!("a disturbance has no range: `{}`", d.name.name))
+                                    .at(lo.span.to(hi.span), "not used")
+                                    .note("the analysis takes disturbances as zero; a scenario gives their values over time")
+                                    .help("remove `in [...]`; a scenario's `[disturbance.NAME]` table drives it"),
+                            );
+                        }
                         self.define(&d.name, Kind::Disturbance, self.disturbance_decls.len());
                         self.disturbance_decls.push(d);
                     }

@@ -76,11 +76,7 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
         .map(|p| format!(" `{}` (default {})", p.name, crate::sym::format_number(p.value)))
         .collect();
     let defaults64: Vec<TokenStream> = model.params.iter().map(|p| f64_literal(p.value.to_f64())).collect();
-    let defaults32: Vec<TokenStream> = model
-        .params
-        .iter()
-        .map(|p| f32_literal(p.value.to_f64() as f32))
-        .collect();
+    let defaults32: Vec<TokenStream> = model.params.iter().map(|p| f32_literal(p.value.to_f64() as f32)).collect();
 
     // A model without parameters still has `Params<T>`, which then needs `T` somewhere.
     let (marker_field, marker_init) = if model.params.is_empty() {

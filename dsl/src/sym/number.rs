@@ -91,8 +91,9 @@ impl Number {
     /// Reads a decimal or scientific literal exactly: `0.0136` is `17/1250`.
     pub fn parse(text: &str) -> Option<Number> {
         let float: f64 = text.parse().ok()?;
+        // An exponent beyond i64 is beyond any exact value too: the float decides.
         let (mantissa, exponent) = match text.find(['e', 'E']) {
-            Some(i) => (&text[..i], text[i + 1..].parse::<i32>().ok()?),
+            Some(i) => (&text[..i], text[i + 1..].parse::<i64>().unwrap_or(i64::MAX)),
             None => (text, 0),
         };
         let (whole, fraction) = mantissa.split_once('.').unwrap_or((mantissa, ""));
@@ -100,8 +101,8 @@ impl Number {
         let exact = (|| {
             let mut num: i128 = digits.parse().ok()?;
             let mut den: i128 = 1;
-            let shift = exponent - fraction.len() as i32;
-            let ten = 10i128.checked_pow(shift.unsigned_abs())?;
+            let shift = exponent.checked_sub(i64::try_from(fraction.len()).ok()?)?;
+            let ten = 10i128.checked_pow(u32::try_from(shift.unsigned_abs()).ok()?)?;
             if shift >= 0 {
                 num = num.checked_mul(ten)?;
             } else {
@@ -313,6 +314,10 @@ mod tests {
         // i128::MIN has no negation: a float, not a division overflow.
         assert!(matches!(Number::rational(i128::MIN, 3), Number::Float(_)));
         assert!(matches!(Number::rational(3, i128::MIN), Number::Float(_)));
+        // Exponents beyond i32 and i64: the float's value, no overflow.
+        assert_eq!(Number::parse("1.5e-2147483648"), Some(Number::Float(0.0)));
+        assert_eq!(Number::parse("1e99999999999"), Some(Number::Float(f64::INFINITY)));
+        assert_eq!(Number::parse("1e-99999999999999999999"), Some(Number::Float(0.0)));
         let max = Number::Rational(i128::MAX, 1);
         assert!(matches!(max.neg().sub(Number::ONE), Number::Float(_)));
         assert!(matches!(max.neg().sub(Number::ONE).mul(Number::rational(1, 7)), Number::Float(_)));

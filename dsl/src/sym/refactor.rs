@@ -19,8 +19,8 @@ use super::program::{Op, Operand, Program};
 /// an output), `None` if it was merged into the expression that read it. `varying` are
 /// the symbols that change between evaluations, as for [`Builder::with_fixed`].
 ///
-/// Multiplying a region's products of sums out before factoring was tried too: on the
-/// gallery's models it never gave fewer operations, and sometimes more.
+/// A region's products of sums are not multiplied out before factoring: on the gallery's
+/// models that never gives fewer operations, and sometimes more.
 pub fn refactor(exprs: &Exprs, program: &Program, varying: &[SymbolId]) -> (Program, Vec<Option<Operand>>) {
     // A fresh arena with the same symbols (the same ids): the program's values are all
     // it holds, which is far less than the model's arena with its derivations.

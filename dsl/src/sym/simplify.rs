@@ -38,8 +38,8 @@ pub struct FunctionRule {
     pub symmetry: Symmetry,
     /// `f(0)`, if it is a rational number.
     pub at_zero: Option<Number>,
-    /// `g` with `f(g(x)) = x` for every real `x` (so `exp(ln(x)) = x` holds where `ln(x)` is
-    /// defined, and `ln(exp(x)) = x`).
+    /// `g` with `f(g(x)) = x` wherever `g(x)` is defined (`exp(ln(x)) = x` for `x > 0`,
+    /// `ln(exp(x)) = x` for every real `x`).
     pub inverse: Option<Func>,
     /// `f(pi)`, if it is a rational number.
     pub at_pi: Option<Number>,
