@@ -86,10 +86,11 @@ fn paper_laws_operation_counts() {
 }
 
 /// A model whose parameters are all `const` is never worse than with `param`s: the
-/// two-link arm's laws, folded before anything is derived, came to 497 operations per FL
-/// step against 284 with `param`s (257 now, refactored, A^-1 in closed form); `compile` also derives them with
-/// the constants as symbols and keeps that version. The generated code has no `Params`
-/// field for them and writes their numbers, and gives what the `param` version gives.
+/// two-link arm's laws, folded before anything is derived, come to 493 operations per FL
+/// step against 278 with the constants as symbols (before refactoring; 257 refactored,
+/// A^-1 in closed form); `compile` derives them both ways and keeps the cheaper. The
+/// generated code has no `Params` field for them and writes their numbers, and gives what
+/// the `param` version gives.
 #[test]
 fn constants_never_cost_more_than_parameters() {
     let text = common::load(&common::examples_dir().join("two_link_flexible_arm.lie")).text;
@@ -101,8 +102,8 @@ fn constants_never_cost_more_than_parameters() {
     for ((name, p, _), (_, c, _)) in with_params.iter().zip(&with_consts) {
         assert!(c <= p, "{name}: {c} operations per step with consts, {p} with params");
     }
-    // The counts docs/performance.md and docs/comparison.md report (284, 288 and 292
-    // before session 8, 261, 265 and 269 before session 9's closed-form A^-1).
+    // The counts docs/performance.md and docs/comparison.md report (A^-1 in closed form;
+    // 278, 282 and 286 before the programs are refactored).
     let steps: Vec<usize> = with_params.iter().map(|&(_, p, _)| p).collect();
     assert_eq!(steps, [257, 261, 265]);
 

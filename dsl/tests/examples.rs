@@ -157,12 +157,11 @@ fn paper_lf4_sizes() {
         "paper L_f^4 h: {tree} tree nodes, {dag} DAG nodes, {ops} operations after CSE ({both} with L_g L_f^3 h)"
     );
     assert!(dag < tree as usize);
-    // 40 before terms sharing a coefficient were grouped in lowering: that grouping saves
-    // two operations in every controller step but costs two here, where the parameters
-    // are not fixed (it changes which products are shared).
-    // 42 before perfect squares were completed in factoring ((omega1 + omega2)^2).
-    // 35 before the form was chosen for what it shares with L_f^0..3 h (a larger tree,
-    // 104 nodes against 77, that reuses L_f^2 h's terms).
+    // Grouping the terms that share a coefficient in lowering saves two operations in
+    // every controller step and costs two here, where the parameters are not fixed (it
+    // changes which products are shared). Completing perfect squares in factoring
+    // ((omega1 + omega2)^2) and choosing the form for what it shares with L_f^0..3 h (a
+    // larger tree, 104 nodes against 77, that reuses L_f^2 h's terms) keep it at 31.
     assert!(ops <= 31, "L_f^4 h now takes {ops} operations (was 31)");
 }
 
@@ -183,6 +182,6 @@ fn two_link_lf4_sizes() {
     roots.extend(outs.iter().flat_map(|o| o.lg_lf.iter().copied()));
     let all = ex.program(&roots).operation_count();
     eprintln!("two-link: every L_f^k y_i and the decoupling matrix, {all} operations after CSE");
-    // 1692 when each L_f^k was the gradient dotted with f, of f expanded.
+    // 1692 with f expanded and each L_f^k taken as the gradient dotted with f.
     assert!(all <= 280, "the two-link arm's Lie derivatives now take {all} operations (were 279)");
 }

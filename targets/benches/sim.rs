@@ -153,8 +153,9 @@ fn all_five_with_run_all(bencher: divan::Bencher, cores: usize) {
     });
 }
 
-/// The paper plant's f and g (`f ++ g`, 23 operations) at one state, as the plant used to
-/// run them (`Program::build` and `Program::eval_into`), and as it runs them now.
+/// The paper plant's f and g (`f ++ g`, 23 operations) at one state, through the general
+/// evaluator (`Program::build` and `Program::eval_into`), as a tape, and as the simulated
+/// plant runs them (a tape with the parameter-only work hoisted).
 mod plant_evaluation {
     use liectl_dsl::sym::{Builder, ExprId, Program, SymbolId, Tape};
 
@@ -176,7 +177,8 @@ mod plant_evaluation {
         symbols
     }
 
-    /// Before: every operand matched and every exact constant converted, per evaluation.
+    /// The general evaluator: every operand matched and every exact constant converted, per
+    /// evaluation.
     #[divan::bench]
     fn eval_into(bencher: divan::Bencher) {
         let model = model();
@@ -203,8 +205,8 @@ mod plant_evaluation {
         });
     }
 
-    /// Now: lowered with the states marked varying, parameter-only work run once (10 of
-    /// the operations are left per evaluation).
+    /// What the simulated plant runs: lowered with the states marked varying, parameter-only
+    /// work run once (10 of the operations are left per evaluation).
     #[divan::bench]
     fn tape_parameters_hoisted(bencher: divan::Bencher) {
         let model = model();

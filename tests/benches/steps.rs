@@ -142,10 +142,11 @@ fn two_link_sta(bencher: divan::Bencher) {
     bench_two_link(bencher, arm::Sta::new(arm::Params::default()));
 }
 
-/// What the runtime's half of a two-link step was before session 9 (A(x)^-1 with its
-/// condition estimate, and u = A^-1 n; A at `two_link_inputs`'s state, the numerators of
-/// the same size as there), and what it is since the step computes A^-1 in closed form
-/// (`two_link_closed_form_inverse`: the condition estimated from A^-1, then u = A^-1 n).
+/// The runtime's half of a two-link step where the step gives A(x) and the runtime solves
+/// (A(x)^-1 with its condition estimate, and u = A^-1 n; A at `two_link_inputs`'s state,
+/// the numerators of the same size as there), and where the step computes A^-1 in closed
+/// form, as the two-link arm's does (`two_link_closed_form_inverse`: the condition
+/// estimated from A^-1, then u = A^-1 n).
 #[divan::bench]
 fn two_link_solve(bencher: divan::Bencher) {
     let (x, _) = two_link_inputs();
