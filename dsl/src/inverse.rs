@@ -247,7 +247,7 @@ fn cofactor(exprs: &mut Exprs, n: &[Vec<ExprId>], i: usize, j: usize) -> ExprId 
     let m = n.len();
     if m == 2 {
         let minor = n[1 - i][1 - j];
-        return if (i + j) % 2 == 0 { minor } else { exprs.neg(minor) };
+        return if (i + j).is_multiple_of(2) { minor } else { exprs.neg(minor) };
     }
     // 3x3: indices mod 3 carry the sign.
     let (i1, i2, j1, j2) = ((i + 1) % 3, (i + 2) % 3, (j + 1) % 3, (j + 2) % 3);

@@ -539,12 +539,11 @@ fn in_shared_sums(ex: &mut Exprs, e: ExprId, factored: ExprId) -> Vec<ExprId> {
         if !seen.insert(n) {
             continue;
         }
-        if let Node::Add(terms) = ex.node(n) {
-            if let [a, b] = terms[..] {
-                if let (Node::Sym(x), Node::Sym(y)) = (ex.node(a), ex.node(b)) {
-                    sums.push((*x, *y, n));
-                }
-            }
+        if let Node::Add(terms) = ex.node(n)
+            && let [a, b] = terms[..]
+            && let (Node::Sym(x), Node::Sym(y)) = (ex.node(a), ex.node(b))
+        {
+            sums.push((*x, *y, n));
         }
         ex.node(n).for_each_child(|c| stack.push(c));
     }

@@ -844,10 +844,10 @@ mod tests {
     impl Board<f64, 1, 1> for SimBoard {
         fn read_counters(&mut self) -> [u32; 1] {
             let mut count = libm::floor(self.theta / TAU * self.counts_per_rev) as i64;
-            if let Some((from, extra)) = self.glitch {
-                if self.ticks >= from {
-                    count += extra;
-                }
+            if let Some((from, extra)) = self.glitch
+                && self.ticks >= from
+            {
+                count += extra;
             }
             [(count as u64 & 0xfff) as u32]
         }

@@ -295,10 +295,10 @@ pub fn finish_fl<T: Real>(
     limits: Limits<T>,
 ) -> Output<T> {
     let out = divide_and_saturate(numerator, decoupling, limits);
-    if let Some((w, c0)) = integral {
-        if !faulted(&out) {
-            integrate(w, e0, dt, -c0 / decoupling, &out, limits);
-        }
+    if let Some((w, c0)) = integral
+        && !faulted(&out)
+    {
+        integrate(w, e0, dt, -c0 / decoupling, &out, limits);
     }
     out
 }
@@ -506,10 +506,10 @@ pub fn finish_fl_mimo<T: Real, const M: usize>(
     limits: [Limits<T>; M],
 ) -> Outputs<T, M> {
     let (out, inverse) = solve_and_saturate(numerator, decoupling, min_rcond, limits);
-    if let Some((w, c0)) = integral {
-        if !out.status.intersects(Status::NON_FINITE.union(Status::SINGULAR)) {
-            integrate_all(w, e0, dt, &scaled_columns(&inverse, &c0), &out, &limits);
-        }
+    if let Some((w, c0)) = integral
+        && !out.status.intersects(Status::NON_FINITE.union(Status::SINGULAR))
+    {
+        integrate_all(w, e0, dt, &scaled_columns(&inverse, &c0), &out, &limits);
     }
     out
 }

@@ -135,10 +135,10 @@ fn unscaled_condition<T: Real, const M: usize>(a: &[[T; M]; M]) -> Option<([[T; 
 /// assert_eq!(condition(&inv.inverse), Some(inv.rcond));
 /// ```
 pub fn condition<T: Real, const M: usize>(inverse: &[[T; M]; M]) -> Option<T> {
-    if M <= 3 {
-        if let Some((_, _, rcond)) = unscaled_condition(inverse) {
-            return Some(rcond);
-        }
+    if M <= 3
+        && let Some((_, _, rcond)) = unscaled_condition(inverse)
+    {
+        return Some(rcond);
     }
     invert(inverse).map(|i| i.rcond)
 }

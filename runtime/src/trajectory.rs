@@ -54,7 +54,7 @@ pub fn basis_coefficient(r: usize, j: usize) -> f64 {
     }
     let m = j - r - 1;
     let magnitude = binomial(r + m, m) * binomial(2 * r + 1, r - m);
-    if m % 2 == 0 { magnitude } else { -magnitude }
+    if m.is_multiple_of(2) { magnitude } else { -magnitude }
 }
 
 /// Writes `phi_r(s)` into `out[0]` and `d^k phi_r / ds^k (s)` into `out[k]`
@@ -249,10 +249,10 @@ impl<T: Real, const N: usize> Profile<T, N> {
         if duration < T::ZERO {
             return Err(ProfileError::NegativeDuration);
         }
-        if let Some(end) = self.end_time() {
-            if t0 < end {
-                return Err(ProfileError::Overlap);
-            }
+        if let Some(end) = self.end_time()
+            && t0 < end
+        {
+            return Err(ProfileError::Overlap);
         }
         // Exact comparison on purpose: a hold followed by a move must be
         // continuous, and push_move makes it so by construction.

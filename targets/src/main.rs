@@ -444,10 +444,10 @@ fn sim_command(
     plot: Option<&Path>,
     json: bool,
 ) -> ExitCode {
-    if let Some(p) = plot {
-        if sim::plot::format_of(p).is_none() {
-            return usage_error(format_args!("--plot `{}`: the file must end in .svg or .png", p.display()));
-        }
+    if let Some(p) = plot
+        && sim::plot::format_of(p).is_none()
+    {
+        return usage_error(format_args!("--plot `{}`: the file must end in .svg or .png", p.display()));
     }
     let (model_file, compiled) = match compiled_model(model_path, &lie::Options::default()) {
         Ok(a) => a,

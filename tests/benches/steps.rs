@@ -172,11 +172,11 @@ fn two_link_closed_form_inverse(bencher: divan::Bencher) {
 // The benchmark family's laws (tests/chain.rs): the three-link arm of `examples/` through
 // `model!`, the four- and six-link chains as `liectl emit` writes them.
 #[allow(dead_code)]
-mod chain4 {
+mod emitted4 {
     include!(concat!(env!("OUT_DIR"), "/chain4_emitted.rs"));
 }
 #[allow(dead_code)]
-mod chain6 {
+mod emitted6 {
     include!(concat!(env!("OUT_DIR"), "/chain6_emitted.rs"));
 }
 
@@ -210,12 +210,12 @@ fn chain3_fl(bencher: divan::Bencher) {
 
 #[divan::bench]
 fn chain4_fl(bencher: divan::Bencher) {
-    use chain4::chain4 as arm;
+    use emitted4::chain4 as arm;
     bench_chain(bencher, arm::Fl::new(arm::Params::default()));
 }
 
 #[divan::bench]
 fn chain6_fl(bencher: divan::Bencher) {
-    use chain6::chain6 as arm;
+    use emitted6::chain6 as arm;
     bench_chain(bencher, arm::Fl::new(arm::Params::default()));
 }

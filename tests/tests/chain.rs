@@ -150,7 +150,7 @@ fn lie_derivatives_agree_with_taylor_series() {
 
 // Only the FL law of the four-link chain is compared.
 #[allow(dead_code)]
-mod chain4 {
+mod emitted4 {
     include!(concat!(env!("OUT_DIR"), "/chain4_emitted.rs"));
 }
 
@@ -183,7 +183,7 @@ fn emitted_steps_match_the_interpreter() {
     common::compare(&compiled, "ifl", arm3::Ifl::new(p), arm3::Ifl::telemetries, arm3::Ifl::rcond, &mut sample, 500);
     common::compare(&compiled, "sta", arm3::Sta::new(p), arm3::Sta::telemetries, arm3::Sta::rcond, &mut sample, 500);
 
-    use chain4::chain4 as arm4;
+    use emitted4::chain4 as arm4;
     let compiled = generated(4, Form::Explicit);
     let p = arm4::Params::<f64>::default();
     let mut sample = || chain_sample::<16, 20>(&mut rng, |x| arm4::lie(&p, x).lf.to_vec());

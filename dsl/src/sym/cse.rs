@@ -167,10 +167,10 @@ impl<'a> Builder<'a> {
     }
 
     fn remember(&mut self, e: ExprId, abs: bool, o: Operand) {
-        if self.state.memo.insert((e, abs), o).is_none() {
-            if let Some(undo) = &mut self.state.undo {
-                undo.memo.push((e, abs));
-            }
+        if self.state.memo.insert((e, abs), o).is_none()
+            && let Some(undo) = &mut self.state.undo
+        {
+            undo.memo.push((e, abs));
         }
     }
 
@@ -530,12 +530,12 @@ impl Lowering<'_> {
             let base = self.lower(b);
             return self.power_by_squaring(base, k as u32);
         }
-        if let Number::Rational(k, 2) = n {
-            if k <= 64 {
-                let base = self.lower(b);
-                let root = self.emit(Op::Sqrt(base));
-                return self.power_by_squaring(root, k as u32);
-            }
+        if let Number::Rational(k, 2) = n
+            && k <= 64
+        {
+            let base = self.lower(b);
+            let root = self.emit(Op::Sqrt(base));
+            return self.power_by_squaring(root, k as u32);
         }
         let base = self.lower(b);
         self.emit(Op::Powf(base, Operand::Const(n)))

@@ -289,10 +289,10 @@ const SMALL: usize = 256;
 
 #[inline]
 fn run_code(code: &[Instruction], r: &mut [f64]) {
-    if r.len() == SMALL {
-        if let Ok(small) = <&mut [f64; SMALL]>::try_from(&mut *r) {
-            return execute_small(code, small);
-        }
+    if r.len() == SMALL
+        && let Ok(small) = <&mut [f64; SMALL]>::try_from(&mut *r)
+    {
+        return execute_small(code, small);
     }
     execute(code, r);
 }

@@ -257,7 +257,7 @@ impl Number {
     /// `self^(1/q)` if it is an exact rational.
     pub fn exact_root(self, q: u32) -> Option<Number> {
         let Number::Rational(n, d) = self else { return None };
-        if n < 0 && q % 2 == 0 {
+        if n < 0 && q.is_multiple_of(2) {
             return None;
         }
         let root = |v: i128| -> Option<i128> {

@@ -175,10 +175,12 @@ impl Program {
         // Varying divisions by each non-constant divisor.
         let mut uses: HashMap<Operand, usize> = HashMap::default();
         for (i, op) in self.instructions.iter().enumerate() {
-            if let Op::Div(a, d) = *op {
-                if !fixed[i] && !matches!(d, Operand::Const(_)) && a != Operand::Const(Number::ONE) {
-                    *uses.entry(d).or_default() += 1;
-                }
+            if let Op::Div(a, d) = *op
+                && !fixed[i]
+                && !matches!(d, Operand::Const(_))
+                && a != Operand::Const(Number::ONE)
+            {
+                *uses.entry(d).or_default() += 1;
             }
         }
         let chosen = |d: &Operand| uses.get(d).is_some_and(|&n| if is_fixed(*d) { n >= 1 } else { n >= 2 });
@@ -202,11 +204,11 @@ impl Program {
             reciprocal.insert(d, Operand::Temp(r));
         }
         for (i, op) in self.instructions.iter().enumerate() {
-            if let Op::Div(Operand::Const(one), d) = *op {
-                if let Some(&Operand::Temp(r)) = reciprocal.get(&d).filter(|_| one == Number::ONE) {
-                    map.push(r);
-                    continue;
-                }
+            if let Op::Div(Operand::Const(one), d) = *op
+                && let Some(&Operand::Temp(r)) = reciprocal.get(&d).filter(|_| one == Number::ONE)
+            {
+                map.push(r);
+                continue;
             }
             let op = match *op {
                 Op::Div(a, Operand::Const(c)) if !c.is_zero() => Op::Mul(remap(&map, a), Operand::Const(c.recip())),

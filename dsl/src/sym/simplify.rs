@@ -328,10 +328,10 @@ impl Exprs {
                     }
                     return self.num(b.powi(n));
                 }
-                if let Number::Rational(p, q) = e {
-                    if let Some(root) = u32::try_from(q).ok().and_then(|q| b.exact_root(q)) {
-                        return self.num(root.powi(p));
-                    }
+                if let Number::Rational(p, q) = e
+                    && let Some(root) = u32::try_from(q).ok().and_then(|q| b.exact_root(q))
+                {
+                    return self.num(root.powi(p));
                 }
                 if !b.is_exact() || !e.is_exact() {
                     return self.num(Number::Float(b.to_f64().powf(e.to_f64())));
@@ -359,25 +359,25 @@ impl Exprs {
     /// The canonical call `func(arg)`, after the identities of [`FUNCTION_RULES`].
     pub fn call(&mut self, func: Func, arg: ExprId) -> ExprId {
         let rule = function_rule(func);
-        if self.is_zero(arg) {
-            if let Some(v) = rule.at_zero {
-                return self.num(v);
-            }
+        if self.is_zero(arg)
+            && let Some(v) = rule.at_zero
+        {
+            return self.num(v);
         }
-        if let Some(n) = self.as_number(arg) {
-            if !n.is_exact() {
-                return self.num(Number::Float(func.eval(n.to_f64())));
-            }
+        if let Some(n) = self.as_number(arg)
+            && !n.is_exact()
+        {
+            return self.num(Number::Float(func.eval(n.to_f64())));
         }
-        if matches!(self.node(arg), Node::Pi) {
-            if let Some(v) = rule.at_pi {
-                return self.num(v);
-            }
+        if matches!(self.node(arg), Node::Pi)
+            && let Some(v) = rule.at_pi
+        {
+            return self.num(v);
         }
-        if let (Some(inverse), Node::Call(inner, inner_arg)) = (rule.inverse, self.node(arg)) {
-            if *inner == inverse {
-                return *inner_arg;
-            }
+        if let (Some(inverse), Node::Call(inner, inner_arg)) = (rule.inverse, self.node(arg))
+            && *inner == inverse
+        {
+            return *inner_arg;
         }
         match rule.symmetry {
             Symmetry::Odd if self.could_extract_minus(arg) => {

@@ -250,10 +250,11 @@ pub unsafe extern "C" fn open(path: *const c_char, flags: c_int, mode: libc::mod
 /// As libc's `close`.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn close(fd: c_int) -> c_int {
-    if fd >= 0 && DEVICE_FD.compare_exchange(fd, -1, Ordering::SeqCst, Ordering::SeqCst).is_ok() {
-        if let Some(card) = CARD.lock().unwrap_or_else(|e| e.into_inner()).take() {
-            write_log(&card);
-        }
+    if fd >= 0
+        && DEVICE_FD.compare_exchange(fd, -1, Ordering::SeqCst, Ordering::SeqCst).is_ok()
+        && let Some(card) = CARD.lock().unwrap_or_else(|e| e.into_inner()).take()
+    {
+        write_log(&card);
     }
     // SAFETY: forwarding to libc's close.
     unsafe { real_close()(fd) }

@@ -533,10 +533,10 @@ impl Resolver<'_> {
                 );
                 continue;
             }
-            if let Some(profile) = self.profile(&key, order, spec.start.as_ref(), &spec.moves) {
-                if ok {
-                    drives.push(DisturbanceDrive { profile, targets });
-                }
+            if let Some(profile) = self.profile(&key, order, spec.start.as_ref(), &spec.moves)
+                && ok
+            {
+                drives.push(DisturbanceDrive { profile, targets });
             }
         }
         drives

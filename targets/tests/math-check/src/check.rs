@@ -15,7 +15,7 @@ pub fn input(i: u32) -> f32 {
     s ^= s << 13;
     s ^= s >> 17;
     s ^= s << 5;
-    let magnitude = if i % 2 == 0 {
+    let magnitude = if i.is_multiple_of(2) {
         f32::from_bits(s % (F32_REDUCTION_LIMIT.to_bits() + 1))
     } else {
         (s >> 8) as f32 / (1u32 << 24) as f32 * 8.0
