@@ -11,6 +11,18 @@ fn liectl(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_liectl")).args(args).output().expect("liectl runs")
 }
 
+/// A folder of this test's own under the temp dir (not made).
+fn scratch_path(test: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("liectl-cli-{}-{test}", std::process::id()))
+}
+
+/// [`scratch_path`], made.
+fn scratch(test: &str) -> PathBuf {
+    let dir = scratch_path(test);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
 fn json(args: &[&str]) -> serde_json::Value {
     let out = liectl(args);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -128,8 +140,7 @@ fn readable_report() {
 
 #[test]
 fn an_invalid_model_exits_1_with_the_report_on_stderr() {
-    let dir = std::env::temp_dir().join(format!("liectl-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("invalid");
     let path = dir.join("bad.lie");
     std::fs::write(&path, "model bad\nstate x\ninput u\nder(x) = -x + u\noutput y = z\n").unwrap();
     let out = liectl(&["inspect", path.to_str().unwrap(), "--json"]);
@@ -145,8 +156,7 @@ fn an_invalid_model_exits_1_with_the_report_on_stderr() {
 fn inspect_prints_the_declared_operating_point() {
     // z' = -(cos(x10) + b) z + a b sin(x10) once y = x1 is held at x10 (u = a sin(x10) - z):
     // the eigenvalue -(cos(pi) + 1/2) = 0.5 at x1 = pi, unstable; -1.5 at the origin.
-    let dir = std::env::temp_dir().join(format!("liectl-operating-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("operating");
     let text = "model link\nparam a = 2\nparam b = 0.5\nstate x1, x2, z\ninput u\n\
                 der(x1) = x2\nder(x2) = -a*sin(x1) + z + u\nder(z) = -cos(x1)*z + b*u\noutput y = x1\n";
     let path = dir.join("link.lie");
@@ -219,8 +229,7 @@ fn a_bad_command_line_exits_2() {
 
 #[test]
 fn emit_writes_the_generated_module() {
-    let dir = std::env::temp_dir().join(format!("liectl-emit-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("emit");
     let out = dir.join("flexible_joint.rs");
     let status = liectl(&[
         "emit",
@@ -294,8 +303,7 @@ fn inspect_prints_the_closed_form_inverse() {
 
 #[test]
 fn a_file_that_is_not_utf8_is_an_error_at_its_first_bad_byte() {
-    let dir = std::env::temp_dir().join(format!("liectl-cli-utf8-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("utf8");
     let path = dir.join("latin1.lie");
     std::fs::write(&path, b"model m\nstate x\n// caf\xe9\n").unwrap();
     let out = liectl(&["inspect", path.to_str().unwrap()]);
@@ -309,8 +317,7 @@ fn a_file_that_is_not_utf8_is_an_error_at_its_first_bad_byte() {
 
 #[test]
 fn a_byte_order_mark_is_accepted() {
-    let dir = std::env::temp_dir().join(format!("liectl-cli-bom-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("bom");
     let path = dir.join("bom.lie");
     let mut text = b"\xef\xbb\xbf".to_vec();
     text.extend(std::fs::read(example("maglev.lie")).unwrap());
@@ -352,7 +359,7 @@ fn at_lists_the_states_it_takes_as_zero() {
 
 #[test]
 fn an_emit_that_fails_leaves_no_folder() {
-    let dir = std::env::temp_dir().join(format!("liectl-cli-emit-{}", std::process::id()));
+    let dir = scratch_path("emit-fails");
     let _ = std::fs::remove_dir_all(&dir);
     let path = example("flexible_joint.lie");
     let args = ["emit", path.to_str().unwrap(), "--target", "cortex-m4f", "--controller", "nosuch", "-o"];

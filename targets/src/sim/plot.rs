@@ -90,14 +90,17 @@ pub fn plot(path: &Path, sim: &Simulation, traces: &[Trace], title: &str) -> Res
     .map_err(|e| format!("cannot draw `{}`: {e}", path.display()))
 }
 
-fn panels(sim: &Simulation, traces: &[Trace]) -> Vec<Panel> {
-    let colour = |i: usize| COLOURS[i % COLOURS.len()];
-    let line = |i: usize, trace: &Trace, values: &[f64]| Series {
+/// Run `i`'s curve of `values`, in its controller's colour.
+fn line(i: usize, trace: &Trace, values: &[f64]) -> Series {
+    Series {
         label: trace.controller.clone(),
-        colour: colour(i),
+        colour: COLOURS[i % COLOURS.len()],
         dashed: false,
         points: thin(&trace.time, values),
-    };
+    }
+}
+
+fn panels(sim: &Simulation, traces: &[Trace]) -> Vec<Panel> {
     let mut panels = Vec::new();
     for (o, name) in sim.output_names.iter().enumerate() {
         let mut series = Vec::new();
@@ -162,16 +165,12 @@ fn isi_panel(traces: &[Trace]) -> Panel {
         .iter()
         .enumerate()
         .map(|(i, t)| {
-            let values: Vec<f64> = if log {
-                t.isi.iter().map(|&v| if v > 0.0 { v.log10().max(floor) } else { floor }).collect()
+            if log {
+                let values: Vec<f64> =
+                    t.isi.iter().map(|&v| if v > 0.0 { v.log10().max(floor) } else { floor }).collect();
+                line(i, t, &values)
             } else {
-                t.isi.clone()
-            };
-            Series {
-                label: t.controller.clone(),
-                colour: COLOURS[i % COLOURS.len()],
-                dashed: false,
-                points: thin(&t.time, &values),
+                line(i, t, &t.isi)
             }
         })
         .collect();
@@ -203,12 +202,7 @@ fn range_panel(sim: &Simulation, traces: &[Trace]) -> Option<Panel> {
             let use_: Vec<f64> = (0..t.time.len())
                 .map(|k| ranged.iter().map(|&(i, mid, half)| (t.states[i][k] - mid).abs() / half).fold(0.0, f64::max))
                 .collect();
-            Series {
-                label: t.controller.clone(),
-                colour: COLOURS[c % COLOURS.len()],
-                dashed: false,
-                points: thin(&t.time, &use_),
-            }
+            line(c, t, &use_)
         })
         .collect();
     if let Some(first) = traces.first() {
