@@ -21,7 +21,7 @@
 //! ```
 //!
 //! A state no encoder reads or estimates is 0 (a board that measures more overrides
-//! [`Board::read_states`]).
+//! [`Board::read_states`] and [`Board::reads_state`]).
 //!
 //! **Sizes.** The loop is written once, in [`SliceLoop`], over slices the caller owns
 //! ([`LoopStorage`]), with the hardware and the controller behind [`SliceBoard`] and
@@ -58,6 +58,12 @@ pub trait Board<T: Real, const ENCODERS: usize, const INPUTS: usize> {
     /// Fills in states the board measures directly (not through an encoder); called after
     /// the encoders and estimators have written theirs. The default does nothing.
     fn read_states(&mut self, _x: &mut [T]) {}
+
+    /// Whether [`read_states`](Self::read_states) measures state `i`, so that the loop
+    /// checks it against its declared range. The default: none.
+    fn reads_state(&self, _i: usize) -> bool {
+        false
+    }
 
     /// Applies the actuator commands (volts, or whatever unit the model's inputs have),
     /// already saturated to the loop's limits; held until the next write.
@@ -140,7 +146,8 @@ pub struct LoopConfig<T: 'static, const ENCODERS: usize, const INPUTS: usize> {
     /// Each input's limits; the command is clamped to them ([`Status::SATURATED`]).
     pub limits: [Limits<T>; INPUTS],
     /// Each state's declared range (`state x in [lo, hi]`; infinite where none), by state
-    /// index, or empty: a measured state outside its range is [`Status::OUT_OF_RANGE`].
+    /// index, or empty: a measured state (read by an encoder or estimated from one, or
+    /// [`Board::reads_state`]) outside its range is [`Status::OUT_OF_RANGE`].
     pub state_ranges: &'static [Limits<T>],
     /// The flags that trip the loop (see the module doc); [`LoopConfig::DEFAULT_TRIP`].
     pub trip: Status,
@@ -260,6 +267,11 @@ pub trait SliceBoard<T> {
 
     /// [`Board::read_states`].
     fn read_states(&mut self, _x: &mut [T]) {}
+
+    /// [`Board::reads_state`].
+    fn reads_state(&self, _i: usize) -> bool {
+        false
+    }
 
     /// [`Board::write`]: one command per input; [`Status::HARDWARE`] if a write failed.
     fn write(&mut self, u: &[T]) -> Status;
@@ -456,14 +468,13 @@ impl<'a, T: Real, const MOVES: usize> SliceLoop<'a, T, MOVES> {
             status |= Status::NON_FINITE;
             reason = reason.or(Some(FaultReason::NonFiniteMeasurement));
         }
-        // Declared ranges, on the states the encoders measure (the others are 0 here).
-        for channel in config.encoders {
-            for i in [Some(channel.state), channel.velocity].into_iter().flatten() {
-                let (Some(&x), Some(range)) = (s.state.get(i), config.state_ranges.get(i)) else { continue };
-                if x.is_finite() && !(range.lo <= x && x <= range.hi) {
-                    status |= Status::OUT_OF_RANGE;
-                    reason = reason.or(Some(FaultReason::OutOfRange { state: i }));
-                }
+        // Declared ranges, on the states measured (the others are 0 here).
+        for (i, (&x, range)) in s.state.iter().zip(config.state_ranges).enumerate() {
+            let by_encoder = config.encoders.iter().any(|c| c.state == i || c.velocity == Some(i));
+            let measured = by_encoder || board.reads_state(i);
+            if measured && x.is_finite() && !(range.lo <= x && x <= range.hi) {
+                status |= Status::OUT_OF_RANGE;
+                reason = reason.or(Some(FaultReason::OutOfRange { state: i }));
             }
         }
 
@@ -626,6 +637,10 @@ impl<T: Real, B: Board<T, ENCODERS, INPUTS>, const ENCODERS: usize, const INPUTS
 
     fn read_states(&mut self, x: &mut [T]) {
         self.0.read_states(x);
+    }
+
+    fn reads_state(&self, i: usize) -> bool {
+        self.0.reads_state(i)
     }
 
     fn write(&mut self, u: &[T]) -> Status {
@@ -822,6 +837,8 @@ mod tests {
         ticks: u32,
         safe_calls: u32,
         writes: [f64; 512],
+        /// The board measures the rate itself (`read_states`), not the loop's estimator.
+        reads_rate: bool,
     }
 
     impl SimBoard {
@@ -837,6 +854,7 @@ mod tests {
                 ticks: 0,
                 safe_calls: 0,
                 writes: [0.0; 512],
+                reads_rate: false,
             }
         }
     }
@@ -850,6 +868,16 @@ mod tests {
                 count += extra;
             }
             [(count as u64 & 0xfff) as u32]
+        }
+
+        fn read_states(&mut self, x: &mut [f64]) {
+            if self.reads_rate {
+                x[1] = self.omega;
+            }
+        }
+
+        fn reads_state(&self, i: usize) -> bool {
+            self.reads_rate && i == 1
         }
 
         fn write(&mut self, u: &[f64; 1]) {
@@ -991,6 +1019,30 @@ mod tests {
         assert!(fault.status.contains(Status::OUT_OF_RANGE));
         assert!(fault.time > 0.1 && fault.time < 0.6, "{}", fault.time);
         assert_eq!(board.u, 0.0);
+        assert_eq!(board.safe_calls, 1);
+    }
+
+    #[test]
+    fn a_state_the_board_reads_out_of_its_range_trips_and_an_unread_one_does_not() {
+        // The move to 3 rad in 0.5 s goes faster than the declared 1 rad/s.
+        let ranges = &[Limits { lo: f64::NEG_INFINITY, hi: f64::INFINITY }, Limits { lo: -1.0, hi: 1.0 }];
+        let unmeasured = |lp: &mut ControlLoop<f64, Pd, 1, 2, 1, 3, 1, 2>| {
+            lp.config.encoders[0].velocity = None;
+            lp.config.state_ranges = ranges;
+        };
+        // Nothing measures the rate: it is 0 to the loop, and nothing trips.
+        let mut board = SimBoard::new();
+        let mut lp = control_loop(pd());
+        unmeasured(&mut lp);
+        run(&mut board, &mut lp, 600);
+        assert!(lp.fault().is_none() && board.omega > 1.0);
+        // The board reads it: the loop checks it.
+        let mut board = SimBoard { reads_rate: true, ..SimBoard::new() };
+        let mut lp = control_loop(pd());
+        unmeasured(&mut lp);
+        run(&mut board, &mut lp, 600);
+        let fault = lp.fault().expect("tripped");
+        assert_eq!(fault.reason, FaultReason::OutOfRange { state: 1 });
         assert_eq!(board.safe_calls, 1);
     }
 

@@ -48,8 +48,8 @@ pub mod status;
 pub mod trajectory;
 
 pub use board::{
-    Axis, Board, ControlLoop, EncoderChannel, EstimatorConfig, Fault, FaultReason, LoopConfig, LoopStorage, Progress,
-    Sample, SliceBoard, SliceConfig, SliceController, SliceLoop, SliceSample,
+    Axis, Board, ControlLoop, EncoderChannel, EstimatorConfig, Fault, FaultReason, LoopConfig, LoopError, LoopStorage,
+    Progress, Sample, SliceBoard, SliceConfig, SliceController, SliceLoop, SliceSample,
 };
 pub use control::{Controller, Limits, Telemetry};
 pub use estimator::{Estimate, ImplicitLevant, Levant, LevantConfig, LowPassConfig, LowPassDifferentiator};

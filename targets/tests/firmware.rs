@@ -386,6 +386,40 @@ fn paper_ism_on_qemu_matches_the_desktop_simulator() {
     paper_through_the_encoders("ism");
 }
 
+/// The fault scenario `sim`, `run` and the firmware share (`rig.rs` has the rig's half):
+/// the paper's arm with its base declared within 1 rad, its tip moved to pi/2. The
+/// firmware's loop trips on the measured angle's exit within a few samples of the
+/// simulator's (`f32` against `f64`), and the run exits with 1.
+#[test]
+fn a_state_leaving_its_range_trips_the_firmware_as_it_trips_the_simulator() {
+    require_toolchain();
+    let text = std::fs::read_to_string(root().join("examples/flexible_joint.lie")).unwrap();
+    let declaration = "state theta1, omega1, theta2, omega2";
+    assert!(text.contains(declaration));
+    let model = work_dir().join("narrow.lie");
+    // Its own name, so that its firmware does not share the paper model's binary.
+    let text = text.replace(declaration, "state theta1 in [-1, 1], omega1, theta2, omega2");
+    std::fs::write(&model, text.replace("model flexible_joint ", "model narrow_joint ")).unwrap();
+    let scenario = root().join("examples/scenarios/rig-move.toml");
+    let sim = Command::new(env!("CARGO_BIN_EXE_liectl"))
+        .arg("sim")
+        .arg(&model)
+        .args(["--controller", "fl", "--json", "--scenario"])
+        .arg(&scenario)
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+    let sim_time = v["controllers"][0]["fault"]["time"].as_f64().unwrap_or_else(|| panic!("no trip in {v}"));
+
+    let report = run_on_qemu(&emit_model(model.to_str().unwrap(), "fl", &scenario));
+    let fault = report.get("fault");
+    let rest = fault.strip_prefix("OutOfRange { state: 0 } at sample ").unwrap_or_else(|| panic!("{report:?}"));
+    let time: f64 = rest.split_once("(t = ").unwrap().1.split_once(" s)").unwrap().0.parse().unwrap();
+    assert!(rest.contains("OUT_OF_RANGE"), "{report:?}");
+    assert!((time - sim_time).abs() < 0.02, "firmware {time} s, sim {sim_time} s");
+    assert_eq!((report.get("tracked"), report.exit_code), ("false", Some(1)), "{report:?}");
+}
+
 #[test]
 fn a_controller_that_does_not_track_exits_with_1() {
     // The PID rings on the paper's moves (its largest error is 0.38 rad, over the bound

@@ -36,10 +36,13 @@ fn rig_file(dir: &Path, device: &str, max_missed_periods: u32) -> PathBuf {
 }
 
 fn run_command(rig: &Path, csv: &Path) -> Command {
+    run_model_command(&root().join("examples/flexible_joint.lie"), rig, csv)
+}
+
+/// `liectl run MODEL --controller fl --scenario examples/scenarios/rig-move.toml`.
+fn run_model_command(model: &Path, rig: &Path, csv: &Path) -> Command {
     let mut command = Command::new(env!("CARGO_BIN_EXE_liectl"));
-    command.current_dir(root()).args([
-        "run",
-        "examples/flexible_joint.lie",
+    command.current_dir(root()).arg("run").arg(model).args([
         "--controller",
         "fl",
         "--scenario",
@@ -89,12 +92,17 @@ fn fixture() -> PathBuf {
 /// `liectl run` on the fixture, in the folder `name`: the command, its CSV and the
 /// fixture's log.
 fn preloaded_run(name: &str) -> (Command, PathBuf, PathBuf) {
+    preloaded_model_run(name, &root().join("examples/flexible_joint.lie"))
+}
+
+/// [`preloaded_run`] of another model of the paper's arm.
+fn preloaded_model_run(name: &str, model: &Path) -> (Command, PathBuf, PathBuf) {
     let fixture = fixture();
     let dir = work_dir(name);
     let (csv, log) = (dir.join("run.csv"), dir.join("s626.log"));
     let _ = std::fs::remove_file(&log);
     let rig = rig_file(&dir, "/dev/comedi0", 1000);
-    let mut command = run_command(&rig, &csv);
+    let mut command = run_model_command(model, &rig, &csv);
     command.env("LD_PRELOAD", fixture).env("LIECTL_S626_DEVICE", "/dev/comedi0").env("LIECTL_S626_LOG", &log);
     (command, csv, log)
 }
@@ -275,6 +283,54 @@ fn an_encoder_jump_trips_the_run_to_0_volts_and_ends_it_there() {
     assert!((step("theta2") - jump).abs() < 0.05 && step("theta1").abs() < 0.05, "{before:?}\n{last:?}");
     assert_ne!(before[code], "8191", "the DAC was not driven before the fault: {before:?}");
     assert_eq!((last[v].parse::<f64>().unwrap(), last[code].as_str()), (0.0, "8191"), "{last:?}");
+}
+
+/// The fault scenario `sim`, `run` and the firmware share (`firmware.rs` has the firmware's
+/// half): the paper's arm with its base declared to stay within 1 rad
+/// (`theta1 in [-1, 1]`), its tip moved to pi/2. The one loop trips on the measured angle's exit, at about the same time in the
+/// simulator as on the fixture's arm, names the state and its range, and applies the safe
+/// output from then on (0 V here).
+#[test]
+fn a_state_leaving_its_range_trips_the_rig_as_it_trips_the_simulator() {
+    let model = narrowed_model(&work_dir("range"));
+    let sim = Command::new(env!("CARGO_BIN_EXE_liectl"))
+        .current_dir(root())
+        .arg("sim")
+        .arg(&model)
+        .args(["--controller", "fl", "--scenario", "examples/scenarios/rig-move.toml", "--json"])
+        .output()
+        .unwrap();
+    assert!(sim.status.success(), "{}", text(&sim));
+    let v: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+    let trip = &v["controllers"][0]["fault"];
+    assert_eq!(trip["reason"], "`theta1` left its declared range [-1, 1]", "{v}");
+    let sim_time = trip["time"].as_f64().unwrap();
+    assert!((0.6..1.1).contains(&sim_time), "{trip}");
+
+    let (mut command, _csv, log) = preloaded_model_run("range", &model);
+    let out = command.output().unwrap();
+    require_libcomedi(&out);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let fault = stdout.lines().find_map(|l| l.strip_prefix("fault          ")).expect("a fault line");
+    let rest =
+        fault.strip_prefix("`theta1` left its declared range [-1, 1] at sample ").unwrap_or_else(|| panic!("{stdout}"));
+    let time: f64 = rest.split_once("(t = ").unwrap().1.split_once(" s)").unwrap().0.parse().unwrap();
+    assert!(rest.contains("OUT_OF_RANGE"), "{fault}");
+    // The same arm and law, on a real-time clock: within a few samples of the simulator.
+    assert!((time - sim_time).abs() < 0.02, "rig {time} s, sim {sim_time} s");
+    let log = std::fs::read_to_string(&log).expect("the fixture's log");
+    assert_eq!(log_value(&log, "dac_codes"), "8191 0 0 0", "{log}");
+}
+
+/// The paper's model with its base angle declared within [-1, 1] rad, written into `dir`.
+fn narrowed_model(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("examples/flexible_joint.lie")).unwrap();
+    let declaration = "state theta1, omega1, theta2, omega2";
+    assert!(text.contains(declaration));
+    let path = dir.join("narrow.lie");
+    std::fs::write(&path, text.replace(declaration, "state theta1 in [-1, 1], omega1, theta2, omega2")).unwrap();
+    path
 }
 
 /// Which part a run of `a_panic_with_the_card_open_leaves_0_volts` plays: set, the child

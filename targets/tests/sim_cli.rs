@@ -175,7 +175,7 @@ fn exit_codes() {
 }
 
 #[test]
-fn a_state_that_leaves_its_declared_range_is_flagged() {
+fn a_state_that_leaves_its_declared_range_trips_the_loop() {
     let dir = scratch("range");
     let model = dir.join("range.lie");
     std::fs::write(
@@ -193,12 +193,27 @@ fn a_state_that_leaves_its_declared_range_is_flagged() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("OUT_OF_RANGE (x = 1.0003 left [-1, 1] at t = 1.008 s)"), "{table}");
+    assert!(table.contains("(tripped at t = 1.008 s: `x` left its declared range [-1, 1];"), "{table}");
+    let csv = dir.join("range.csv");
     let out = liectl(&["sim", path(&model), "--controller", "fl", "--scenario", path(&scenario), "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let exit = &v["controllers"][0]["out_of_range"];
     assert_eq!(exit["state"], "x");
     assert_eq!(exit["time"], 1.008);
     assert_eq!(exit["range"], serde_json::json!([-1.0, 1.0]));
+    let trip = &v["controllers"][0]["fault"];
+    assert_eq!(trip["time"], 1.008);
+    assert_eq!(trip["status"], serde_json::json!(["OUT_OF_RANGE"]));
+    // From the tripping sample on, the loop applies the safe output, as the rig's does.
+    let out = liectl(&["sim", path(&model), "--controller", "fl", "--scenario", path(&scenario), "--csv", path(&csv)]);
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<Vec<f64>> =
+        text.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let u = |row: &Vec<f64>| row[3];
+    let (before, after): (Vec<_>, Vec<_>) = rows.iter().partition(|r| r[0] < 1.008 - 1e-9);
+    assert!(before.iter().any(|r| u(r) != 0.0) && after.iter().all(|r| u(r) == 0.0));
+    assert_eq!(after.len(), 3001 - 1008);
     // Within its range, a run has none.
     let out = liectl(&[
         "sim",
@@ -211,5 +226,6 @@ fn a_state_that_leaves_its_declared_range_is_flagged() {
     ]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["controllers"][0]["out_of_range"].is_null());
+    assert!(v["controllers"][0]["fault"].is_null());
     std::fs::remove_dir_all(&dir).ok();
 }

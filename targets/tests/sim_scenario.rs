@@ -3,7 +3,8 @@
 
 mod sim_common;
 
-use liectl_targets::sim::scenario::{Estimator, Sensing};
+use liectl_runtime::EstimatorConfig;
+use liectl_targets::sim::scenario::Sensing;
 use sim_common::*;
 
 const VALID: &str = r#"duration = 1.0
@@ -44,7 +45,7 @@ fn shipped_scenarios_load() {
     assert_eq!(encoders[0].config.counts_per_rev, 4000);
     assert_eq!((encoders[0].state, encoders[0].velocity), (0, Some(1)));
     assert_eq!((encoders[1].state, encoders[1].velocity), (2, Some(3)));
-    assert_eq!(encoders[1].estimator, Estimator::LowPass { cutoff_hz: 50.0 });
+    assert_eq!(encoders[1].estimator, EstimatorConfig::LowPass { cutoff_hz: 50.0 });
     assert_eq!(s.actuators[0].limits, Some((-24.0, 24.0)));
     assert_eq!(s.actuators[0].dac_bits, Some(14));
     assert_eq!(paper.reference_len(), 5);

@@ -25,8 +25,9 @@
 //! relative to DIR, so a crate moved with its checkout still builds.
 
 use liectl_dsl::Compiled;
+use liectl_runtime::EstimatorConfig;
 use liectl_runtime::sensor::Encoder;
-use liectl_targets::sim::scenario::{Estimator, Scenario, Sensing};
+use liectl_targets::sim::scenario::{Scenario, Sensing};
 use std::fmt::Write as _;
 use std::path::{Component, Path, PathBuf};
 
@@ -330,13 +331,13 @@ fn scenario_rs(request: &Request) -> String {
     for e in &encoders {
         let home = Encoder::new(e.config).map_or(0, |enc| enc.angle_to_counts(sc.initial[e.state]));
         let estimator = match e.estimator {
-            Estimator::LowPass { cutoff_hz } => {
+            EstimatorConfig::LowPass { cutoff_hz } => {
                 format!("EstimatorConfig::LowPass {{ cutoff_hz: {} }}", f32_literal(cutoff_hz))
             }
-            Estimator::Levant { lipschitz } => {
+            EstimatorConfig::Levant { lipschitz } => {
                 format!("EstimatorConfig::Levant {{ lipschitz: {} }}", f32_literal(lipschitz))
             }
-            Estimator::ImplicitLevant { lipschitz } => {
+            EstimatorConfig::ImplicitLevant { lipschitz } => {
                 format!("EstimatorConfig::ImplicitLevant {{ lipschitz: {} }}", f32_literal(lipschitz))
             }
         };

@@ -22,15 +22,14 @@ pub mod card;
 pub mod config;
 pub mod ffi;
 
-use crate::sim::{self, SimController};
+use crate::sim;
+use crate::sim::board::{Law, LoopBuffers};
+use crate::sim::figures::{Figures, output_references};
 use card::{Card, Clock, Counter, Lateness, Output, Wiring};
 use config::Rig;
 use liectl_dsl::Compiled;
 use liectl_runtime::sensor::Encoder;
-use liectl_runtime::{
-    Axis, EncoderChannel, EncoderConfig, EstimatorConfig, FaultReason, Isi, Limits, LoopConfig, LoopStorage, Progress,
-    SliceConfig, SliceController, SliceLoop, Status,
-};
+use liectl_runtime::{EncoderChannel, EncoderConfig, Limits, LoopConfig, SliceConfig, Status};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
@@ -59,29 +58,14 @@ pub struct Report {
     pub lateness: Lateness,
     /// The codes left on the outputs, with each output's zero code.
     pub final_codes: Vec<(u32, u32)>,
-    /// The state each encoder measures, by the loop's encoder index (for the fault's text).
-    pub encoder_states: Vec<String>,
-    /// The model's states, with their declared ranges (for the fault's text).
-    pub states: Vec<(String, Option<(f64, f64)>)>,
+    /// What tripped the loop, in the model's terms, if it tripped.
+    pub fault_reason: Option<String>,
 }
 
 impl Report {
     /// Whether the run went to the scenario's end without a fault.
     pub fn completed(&self) -> bool {
         self.fault.is_none() && self.interrupted.is_none() && self.samples == self.planned
-    }
-}
-
-/// The controller a run drives, as the loop sees it.
-struct Law<'a>(&'a mut dyn SimController);
-
-impl SliceController<f64> for Law<'_> {
-    fn reset(&mut self) {
-        self.0.reset();
-    }
-
-    fn step(&mut self, x: &[f64], reference: &[f64], dt: f64, u: &mut [f64]) -> Status {
-        self.0.step(x, reference, dt, u)
     }
 }
 
@@ -203,7 +187,7 @@ pub fn run(
             config,
             state: sensor.state,
             velocity: sensor.velocity,
-            estimator: estimator(sensor.estimator),
+            estimator: sensor.estimator,
             home_count,
         });
         counters.push(Counter { channel: wired.channel, sign: wired.sign });
@@ -288,18 +272,7 @@ pub fn run(
     let trip = LoopConfig::<f64, 0, 0>::DEFAULT_TRIP;
     let relative_degrees = compiled.analyzed.analysis.relative_degree.clone();
     let references: Vec<_> = scenario.references.iter().map(|r| r.profile).collect();
-    let placeholder = Axis::new(&channels[0]).ok_or_else(|| RunError::Message("an invalid encoder".into()))?;
-    let mut axes = vec![placeholder; channels.len()];
-    let mut raw = vec![0u32; channels.len()];
-    let mut state = vec![0.0; model.states.len()];
-    let mut reference = vec![0.0; relative_degrees.iter().map(|r| r + 1).sum()];
-    let mut command = vec![0.0; model.inputs.len()];
-    let mut progress = Progress::default();
-    let state_ranges: Vec<Limits<f64>> = model
-        .states
-        .iter()
-        .map(|s| s.range.map_or(Limits { lo: f64::NEG_INFINITY, hi: f64::INFINITY }, |(lo, hi)| Limits { lo, hi }))
-        .collect();
+    let state_ranges = sim::board::state_ranges(&model.states);
     let slice_config = SliceConfig {
         dt,
         encoders: &channels,
@@ -309,16 +282,10 @@ pub fn run(
         references: &references,
         relative_degrees: &relative_degrees,
     };
-    let storage = LoopStorage {
-        axes: &mut axes,
-        raw: &mut raw,
-        state: &mut state,
-        reference: &mut reference,
-        command: &mut command,
-        progress: &mut progress,
-    };
+    let reference_len = relative_degrees.iter().map(|r| r + 1).sum();
+    let mut buffers = LoopBuffers::new(&channels, model.states.len(), model.inputs.len(), reference_len);
     let mut control =
-        SliceLoop::new(slice_config, storage).map_err(|e| RunError::Message(format!("the loop is refused: {e:?}")))?;
+        buffers.control(slice_config).map_err(|e| RunError::Message(format!("the loop is refused: {e:?}")))?;
 
     let mut plant = sim::Plant::new(model, &[]);
     let column = || Vec::with_capacity(rows);
@@ -332,13 +299,12 @@ pub fn run(
         status: Vec::with_capacity(rows),
         lateness: column(),
     };
-    let mut isi = vec![Isi::<f64>::new(); relative_degrees.len()];
-    let mut max_error = 0.0f64;
-    let mut peak = 0.0f64;
+    let mut figures = Figures::new(relative_degrees.len(), model.inputs.len());
+    let mut y_ref = vec![0.0; relative_degrees.len()];
 
     realtime_setup(rig.timing.priority);
     ffi::catch_stop_signals();
-    let mut law = Law(interpreted.as_mut());
+    let mut law = Law::new(interpreted.as_mut(), model.inputs.len());
     control.start(&mut card, &mut law);
     card.clock.start();
     let mut interrupted = None;
@@ -353,19 +319,15 @@ pub fn run(
         trace.lateness.push(lateness);
         trace.status.push(sample.status);
         let y = plant.outputs(control.state());
-        let mut offset = 0;
-        for (i, &degree) in relative_degrees.iter().enumerate() {
-            let y_ref = control.reference()[offset];
-            offset += degree + 1;
+        output_references(control.reference(), &relative_degrees, &mut y_ref);
+        let _ = figures.record(y, &y_ref, control.command(), dt);
+        for (i, (&y, &y_ref)) in y.iter().zip(&y_ref).enumerate() {
             trace.references[i].push(y_ref);
-            trace.outputs[i].push(y[i]);
-            let _ = isi[i].update(y[i], y_ref, dt);
-            max_error = max_error.max((y[i] - y_ref).abs());
+            trace.outputs[i].push(y);
         }
         for (j, &u) in control.command().iter().enumerate() {
             trace.commands[j].push(u);
             trace.codes[j].push(card.codes()[j]);
-            peak = peak.max(u.abs());
         }
         for (column, &x) in trace.states.iter_mut().zip(control.state()) {
             column.push(x);
@@ -376,19 +338,22 @@ pub fn run(
     }
     // 0 V at once, before anything else (the card's drop writes it again).
     let zeroed = card.write_zero();
+    let (isi, max_abs_error, peak_input) = figures.totals();
     let report = Report {
         samples: trace.time.len(),
         planned: rows,
-        max_abs_error: max_error,
-        isi: isi.iter().map(Isi::value).sum(),
-        peak_input: peak,
+        max_abs_error,
+        isi,
+        peak_input,
         status: control.status_seen() | zeroed,
         fault: control.fault(),
         interrupted,
         lateness: card.clock.lateness(),
         final_codes: card.codes().iter().zip(card.outputs()).map(|(&c, o)| (c, o.zero_code)).collect(),
-        encoder_states: channels.iter().map(|c| model.states[c.state].name.clone()).collect(),
-        states: model.states.iter().map(|s| (s.name.clone(), s.range)).collect(),
+        fault_reason: control.fault().map(|f| {
+            let names: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
+            sim::board::fault_text(f.reason, &names, &state_ranges, &channels)
+        }),
     };
     drop(card);
     if let Some(path) = csv {
@@ -413,14 +378,6 @@ fn realtime_setup(priority: i32) {
             "note: SCHED_FIFO priority {priority} not allowed ({}): running at normal priority (give the user an `rtprio` limit, or CAP_SYS_NICE)",
             ffi::describe_errno(e)
         ),
-    }
-}
-
-fn estimator(e: sim::scenario::Estimator) -> EstimatorConfig<f64> {
-    match e {
-        sim::scenario::Estimator::LowPass { cutoff_hz } => EstimatorConfig::LowPass { cutoff_hz },
-        sim::scenario::Estimator::Levant { lipschitz } => EstimatorConfig::Levant { lipschitz },
-        sim::scenario::Estimator::ImplicitLevant { lipschitz } => EstimatorConfig::ImplicitLevant { lipschitz },
     }
 }
 
@@ -456,7 +413,7 @@ pub fn render(report: &Report, dt: f64) -> String {
             let _ = writeln!(
                 out,
                 "fault          {} at sample {} (t = {:.3} s): {}",
-                fault_text(f.reason, report),
+                report.fault_reason.as_deref().unwrap_or_default(),
                 f.sample,
                 f.time,
                 f.status
@@ -472,27 +429,6 @@ pub fn render(report: &Report, dt: f64) -> String {
     let codes: Vec<String> = report.final_codes.iter().map(|(c, z)| format!("{c} (zero {z})")).collect();
     let _ = writeln!(out, "final codes    {}", codes.join(", "));
     out
-}
-
-/// What tripped the loop, in the rig file's terms.
-fn fault_text(reason: FaultReason, report: &Report) -> String {
-    let encoder_states = &report.encoder_states;
-    match reason {
-        FaultReason::NonFiniteMeasurement => "a measured state or the reference was not finite".to_string(),
-        FaultReason::NonFiniteCommand => "the controller's command was not finite".to_string(),
-        FaultReason::Singular => "the decoupling term vanished".to_string(),
-        FaultReason::EncoderJump { encoder } => {
-            let state = encoder_states.get(encoder).map_or(String::new(), |s| format!(" (`{s}`)"));
-            format!("encoder {encoder}{state} moved more than its `max_jump_counts` in one sample")
-        }
-        FaultReason::OutOfRange { state } => match report.states.get(state) {
-            Some((name, Some((lo, hi)))) => format!("`{name}` left its declared range [{lo}, {hi}]"),
-            _ => format!("state {state} left its declared range"),
-        },
-        FaultReason::DeadlineMissed => "a stall skipped more than `timing.max_missed_periods` periods".to_string(),
-        FaultReason::Hardware => "a read from or a write to the card failed".to_string(),
-        FaultReason::Other => "a flag the loop trips on".to_string(),
-    }
 }
 
 /// The CSV: the lateness figures as `#` comment lines, then a header and one row per

@@ -4,8 +4,8 @@
 //! A [`SimController`] is a discrete-time law called once per control sample. It sees the
 //! state as the sensors report it (true or quantized and estimated, in the controller
 //! model's state order) and the reference with its derivatives, and writes the commanded
-//! input; the simulator saturates and quantizes that command (the actuator) and holds it
-//! over the sample (zero-order hold).
+//! input; the runtime's loop saturates that command, the simulated DAC quantizes it, and
+//! the plant holds it over the sample (zero-order hold).
 //!
 //! The reference layout, for outputs `y_0, y_1, ...` with relative degrees `r_0, r_1, ...`:
 //!
@@ -35,8 +35,8 @@ pub trait SimController: Send {
     /// One control sample: `x` is the measured or estimated state in the controller
     /// model's order, `reference` holds `y*, y*', ..., y*^(r_i)` for each output in turn
     /// (see the module doc), `dt` is the sample time in seconds. Writes the commanded
-    /// input into `u` (model input order; it holds the previous command on entry) and
-    /// reports what happened.
+    /// input into `u` (model input order; it holds the loop's previous command on entry)
+    /// and reports what happened.
     fn step(&mut self, x: &[f64], reference: &[f64], dt: f64, u: &mut [f64]) -> Status;
 
     /// Internal signals worth plotting or logging after the last `step` (a sliding

@@ -9,12 +9,15 @@
 //!   point at the key.
 //! - [`plant`]: the plant model's dynamics as one program, integrated with RK4 at
 //!   `substeps` per control sample.
-//! - [`sensing`]: encoders and velocity estimators between the plant and the controller;
-//!   saturation and the DAC between the controller and the plant (all `liectl_runtime`).
+//! - [`board`]: the plant as the hardware of the runtime's loop
+//!   ([`liectl_runtime::SliceLoop`], the one the rig and the firmware run: encoders,
+//!   velocity estimators, saturation, declared ranges, the trip to the safe output), and
+//!   the DAC between the loop and the plant.
 //! - [`controller`]: the [`SimController`] trait the loop is generic over, and
 //!   [`controllers_for`], which makes the model's synthesized controllers.
 //! - [`run`]: the sampled loop ([`Simulation::run`]) producing a [`Trace`] and its
-//!   [`Summary`] (ISI, largest error, peak input, status flags).
+//!   [`Summary`] (ISI, largest error, peak input, status flags, the fault that tripped
+//!   the loop), the figures kept by [`figures`] as the rig keeps them.
 //! - [`report`]: the CSV, the JSON summary and the comparison table; [`plot`]: the
 //!   paper's figure set as SVG or PNG.
 //!
@@ -22,13 +25,14 @@
 //! sensed state, the reference and the sample time. The plant may be another model than
 //! the controllers' (a scenario's `plant.model`), with disturbances they never see.
 
+pub mod board;
 pub mod controller;
+pub mod figures;
 pub mod plant;
 pub mod plot;
 pub mod report;
 pub mod run;
 pub mod scenario;
-pub mod sensing;
 
 pub use controller::{SimController, ZERO, ZeroController, controller_names, controllers_for};
 pub use plant::Plant;

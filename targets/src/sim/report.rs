@@ -102,6 +102,9 @@ pub fn render_table(summaries: &[&Summary]) -> String {
                 e.time
             );
         }
+        if let Some(trip) = &s.fault {
+            status += &format!(" (tripped at t = {:.3} s: {}; the safe output from then on)", trip.time, trip.reason);
+        }
         if let Some(t) = s.diverged_at {
             status += &format!(" (diverged at t = {t:.3} s)");
         }

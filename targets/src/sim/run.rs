@@ -3,30 +3,31 @@
 //! Per control sample `k`, at `t_k = k dt` (`k = 0..=samples`):
 //!
 //! ```text
-//! x_seen   = sensors(x(t_k))                         (controller model's state order)
-//! ref      = [y_i*(t_k), ..., y_i*^(r_i)(t_k)] for each output i
-//! u_cmd    = controller.step(x_seen, ref, dt)
-//! u        = actuator(u_cmd)                         saturation, DAC
-//! record     t_k, y*(t_k), y(x(t_k)), u, x(t_k); ISI_k with e = y - y*
-//! x(t_k+1) = RK4 over [t_k, t_k + dt] in `substeps` steps, u held, d(t) at every stage
+//! sample   = SliceLoop::step(SimBoard(x(t_k)), controller)   the runtime's loop (board.rs):
+//!            sense, ref = [y_i*(t_k), ..., y_i*^(r_i)(t_k)], u = saturate(step(x_seen, ref, dt)),
+//!            the trip to the safe output, u_plant = dac(u)
+//! record     t_k, y*(t_k), y(x(t_k)), u_plant, x(t_k); ISI_k with e = y - y*
+//! x(t_k+1) = RK4 over [t_k, t_k + dt] in `substeps` steps, u_plant held, d(t) at every stage
 //! ```
 //!
 //! so the row at `t_k` holds the input applied over `[t_k, t_k+1)`. The run stops early,
-//! with [`Summary::diverged_at`] set, if the plant's state stops being finite.
+//! with [`Summary::diverged_at`] set, if the plant's state stops being finite; a tripped
+//! loop goes on, with the safe output.
 //!
 //! Invariant: once [`Simulation::run`] has allocated its trace (one preallocated column
-//! per signal), the loop allocates nothing.
+//! per signal) and its loop's buffers, the loop allocates nothing.
 
 use super::SimError;
+use super::board::{Law, LoopBuffers, SimBoard, Wiring};
 use super::controller::SimController;
+use super::figures::{Figures, output_references};
 use super::plant::Plant;
-use super::scenario::{self, Scenario};
-use super::sensing::{Actuators, Sensors};
+use super::scenario::{self, MAX_MOVES, Scenario};
 use liectl_dsl::Analyzed;
 use liectl_dsl::diag::Diagnostic;
-use liectl_dsl::model::Model;
+use liectl_dsl::model::{Model, Variable};
 use liectl_dsl::source::{SourceFile, Span};
-use liectl_runtime::{Isi, Status};
+use liectl_runtime::{SliceLoop, Status};
 use std::path::Path;
 
 /// A scenario ready to run on a plant, for any number of controllers.
@@ -50,6 +51,8 @@ pub struct Simulation {
     /// `output_map[i]`: the plant output the controller model's output `i` is.
     output_map: Vec<usize>,
     relative_degrees: Vec<usize>,
+    /// The controller model's states.
+    controller_states: Vec<Variable>,
 }
 
 /// Everything one run recorded, one entry per control sample in each column.
@@ -88,6 +91,9 @@ pub struct Summary {
     /// The first sample at which a plant state was outside its declared range (the run
     /// goes on; the status has `OUT_OF_RANGE`).
     pub out_of_range: Option<RangeExit>,
+    /// The fault that tripped the loop, if one did: from then on it applied the safe
+    /// output (each input's 0 clamped into its limits), as on a rig.
+    pub fault: Option<Trip>,
     pub outputs: Vec<OutputSummary>,
     pub inputs: Vec<InputSummary>,
 }
@@ -99,6 +105,15 @@ pub struct RangeExit {
     pub time: f64,
     pub value: f64,
     pub range: [f64; 2],
+}
+
+/// When the loop tripped, and why.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Trip {
+    pub time: f64,
+    pub reason: String,
+    /// The flags of the sample that tripped it.
+    pub status: Vec<&'static str>,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -176,7 +191,8 @@ impl Simulation {
             output_map
                 .push(plant.outputs.iter().position(|p| p.name == o.name).ok_or_else(|| missing("output", &o.name))?);
         }
-        Ok(Simulation {
+        let simulation = Simulation {
+            controller_states: controller.states.clone(),
             plant: Plant::new(plant, &scenario.plant_params),
             output_names: controller.outputs.iter().map(|o| o.name.clone()).collect(),
             input_names: controller.inputs.iter().map(|u| u.name.clone()).collect(),
@@ -188,7 +204,25 @@ impl Simulation {
             output_map,
             relative_degrees,
             scenario,
-        })
+        };
+        let wiring = simulation.wiring();
+        if let Err(e) = simulation.loop_buffers(&wiring).control(wiring.config(&simulation.relative_degrees)) {
+            return Err(Diagnostic::error(format!("the runtime's loop refuses this scenario: {e:?}"))
+                .at(Span::new(0, 0), "in this scenario"));
+        }
+        Ok(simulation)
+    }
+
+    /// The runtime loop's configuration for the scenario as it is now (sensors, limits,
+    /// ranges, references).
+    fn wiring(&self) -> Wiring {
+        let initial: Vec<f64> = self.state_map.iter().map(|&p| self.scenario.initial[p]).collect();
+        Wiring::new(&self.scenario, &self.controller_states, &initial)
+    }
+
+    /// Room for one run's loop.
+    fn loop_buffers(&self, wiring: &Wiring) -> LoopBuffers {
+        LoopBuffers::new(&wiring.encoders, self.state_map.len(), self.input_map.len(), self.reference_len())
     }
 
     /// `sum_i (r_i + 1)`: the length of the reference vector a controller gets.
@@ -246,6 +280,10 @@ impl Simulation {
     }
 
     /// Runs the scenario with `controller` (reset first): the lockstep code with one lane.
+    ///
+    /// Panics if [`scenario`](Self::scenario) was changed, since [`new`](Self::new), into
+    /// one the runtime's loop refuses (a mistake in the program, not a signal); so do the
+    /// other `run` functions.
     pub fn run(&self, controller: &mut dyn SimController) -> Trace {
         let mut trace = self.run_lockstep::<1>(&mut [controller]);
         trace.pop().expect("one run, one trace")
@@ -350,7 +388,10 @@ impl Simulation {
     ) -> Vec<Trace> {
         let sc = &self.scenario;
         let mut plant = self.plant.clone();
-        let mut lanes: Vec<Lane> = controllers.iter_mut().map(|c| Lane::start(self, &mut **c)).collect();
+        let wiring = self.wiring();
+        let mut buffers: Vec<LoopBuffers> = controllers.iter().map(|_| self.loop_buffers(&wiring)).collect();
+        let mut lanes: Vec<Lane> =
+            controllers.iter_mut().zip(&mut buffers).map(|(c, b)| Lane::start(self, &wiring, &mut **c, b)).collect();
         let mut disturbances = Disturbances { scenario: sc, buffer: [0.0; DISTURBANCE_BUFFER] };
         for k in 0..=sc.samples {
             for lane in lanes.iter_mut().filter(|l| !l.stopped) {
@@ -407,37 +448,40 @@ impl Disturbances<'_> {
     }
 }
 
-/// One run in progress: its controller, its buffers (allocated once, in
-/// [`Lane::start`]), the plant's state and its trace so far.
+/// One run in progress: the runtime's loop over its controller and buffers (allocated
+/// once, in [`Lane::start`]), the plant's state and the trace so far.
 struct Lane<'c> {
-    controller: &'c mut dyn SimController,
+    wiring: &'c Wiring,
+    control: SliceLoop<'c, f64, MAX_MOVES>,
+    law: Law<'c>,
     trace: Trace,
     /// The plant's state (plant order).
     x: Vec<f64>,
+    /// The same, in the controller model's order.
     x_true: Vec<f64>,
-    x_seen: Vec<f64>,
-    reference: Vec<f64>,
-    u_command: Vec<f64>,
+    /// The inputs as the plant receives them (controller order, then plant order).
     u_applied: Vec<f64>,
-    /// The input the plant sees (plant order).
     u_plant: Vec<f64>,
-    isi: Vec<Isi<f64>>,
-    max_error: Vec<f64>,
-    peak: Vec<f64>,
+    /// Each output's `y` and `y*` at the sample.
+    y: Vec<f64>,
+    y_ref: Vec<f64>,
+    figures: Figures,
     saturated: Vec<usize>,
-    clamped: Vec<bool>,
     status: Status,
-    sensors: Sensors,
-    actuators: Actuators,
     /// The plant's state stopped being finite: nothing more is recorded.
     stopped: bool,
 }
 
 impl<'c> Lane<'c> {
-    fn start(sim: &Simulation, controller: &'c mut dyn SimController) -> Lane<'c> {
+    fn start(
+        sim: &'c Simulation,
+        wiring: &'c Wiring,
+        controller: &'c mut dyn SimController,
+        buffers: &'c mut LoopBuffers,
+    ) -> Lane<'c> {
         let sc = &sim.scenario;
         let rows = sc.samples + 1;
-        let (n_ctrl, n_in, n_out) = (sim.state_map.len(), sim.input_map.len(), sim.output_map.len());
+        let (n_in, n_out) = (sim.input_map.len(), sim.output_map.len());
         let column = || Vec::with_capacity(rows);
         let trace = Trace {
             controller: controller.name().to_string(),
@@ -456,39 +500,40 @@ impl<'c> Lane<'c> {
                 status: Vec::new(),
                 diverged_at: None,
                 out_of_range: None,
+                fault: None,
                 outputs: Vec::new(),
                 inputs: Vec::new(),
             },
         };
         let x = sc.initial.clone();
         let x_true: Vec<f64> = sim.state_map.iter().map(|&p| x[p]).collect();
-        let mut sensors = Sensors::new(&sc.sensing);
-        controller.reset();
-        sensors.reset(&x_true);
+        let mut u_applied = vec![0.0; n_in];
+        // Simulation::new checked this loop; a scenario changed since into one the runtime
+        // refuses is a mistake in the program.
+        let refused = |e| panic!("the runtime's loop refuses the scenario as changed: {e:?}");
+        let mut control = buffers.control(wiring.config(&sim.relative_degrees)).unwrap_or_else(refused);
+        let mut law = Law::new(controller, n_in);
+        control.start(&mut SimBoard { wiring, x: &x_true, applied: &mut u_applied }, &mut law);
         Lane {
-            controller,
+            wiring,
+            control,
+            law,
             trace,
             x,
             x_true,
-            x_seen: vec![0.0; n_ctrl],
-            reference: vec![0.0; sim.reference_len()],
-            u_command: vec![0.0; n_in],
-            u_applied: vec![0.0; n_in],
+            u_applied,
             u_plant: vec![0.0; sim.plant.inputs()],
-            isi: vec![Isi::new(); n_out],
-            max_error: vec![0.0; n_out],
-            peak: vec![0.0; n_in],
+            y: vec![0.0; n_out],
+            y_ref: vec![0.0; n_out],
+            figures: Figures::new(n_out, n_in),
             saturated: vec![0; n_in],
-            clamped: vec![false; n_in],
             status: Status::empty(),
-            sensors,
-            actuators: Actuators::new(&sc.actuators),
             stopped: false,
         }
     }
 
-    /// Control sample `k`: sense, build the reference, step the controller, actuate, and
-    /// record the sample (the plant's outputs from `plant`).
+    /// Control sample `k`: the loop's sample (sense, reference, step, saturate, actuate)
+    /// on the plant's state, and the record of it (the plant's outputs from `plant`).
     fn sample(&mut self, sim: &Simulation, plant: &mut Plant, k: usize) {
         let sc = &sim.scenario;
         let dt = sc.sample_time;
@@ -497,44 +542,35 @@ impl<'c> Lane<'c> {
             self.x_true[i] = self.x[p];
         }
         self.check_ranges(sim, t);
-        self.status |= self.sensors.measure(&self.x_true, dt, k == 0, &mut self.x_seen);
-        let mut offset = 0;
-        for (r, &degree) in sc.references.iter().zip(&sim.relative_degrees) {
-            self.status |= r.profile.eval(t, &mut self.reference[offset..offset + degree + 1]);
-            offset += degree + 1;
-        }
-        self.status |= self.controller.step(&self.x_seen, &self.reference, dt, &mut self.u_command);
-        self.status |= self.actuators.apply(&self.u_command, &mut self.u_applied, &mut self.clamped);
+        let mut board = SimBoard { wiring: self.wiring, x: &self.x_true, applied: &mut self.u_applied };
+        let sample = self.control.step(&mut board, &mut self.law);
+        self.status |= sample.status;
         for (j, &applied) in self.u_applied.iter().enumerate() {
-            self.saturated[j] += usize::from(self.clamped[j]);
+            self.saturated[j] += usize::from(!sample.tripped && self.wiring.saturates(j, self.law.commanded[j]));
             self.u_plant[sim.input_map[j]] = applied;
-            self.peak[j] = self.peak[j].max(applied.abs());
         }
         let trace = &mut self.trace;
+        let log = self.law.controller.log();
         if k == 0 {
             let rows = sc.samples + 1;
-            trace.log =
-                self.controller.log().iter().map(|(name, _)| (name.to_string(), Vec::with_capacity(rows))).collect();
+            trace.log = log.iter().map(|(name, _)| (name.to_string(), Vec::with_capacity(rows))).collect();
         }
-        for ((_, values), (_, v)) in trace.log.iter_mut().zip(self.controller.log()) {
+        for ((_, values), (_, v)) in trace.log.iter_mut().zip(log) {
             values.push(*v);
         }
 
         // Record the sample.
         trace.time.push(t);
         let y = plant.outputs(&self.x);
-        let mut isi_total = 0.0;
-        offset = 0;
-        for i in 0..sim.output_map.len() {
-            let y_ref = self.reference[offset];
-            offset += sim.relative_degrees[i] + 1;
-            let yi = y[sim.output_map[i]];
+        for (yi, &o) in self.y.iter_mut().zip(&sim.output_map) {
+            *yi = y[o];
+        }
+        output_references(self.control.reference(), &sim.relative_degrees, &mut self.y_ref);
+        let (isi_total, s) = self.figures.record(&self.y, &self.y_ref, &self.u_applied, dt);
+        self.status |= s;
+        for (i, (&yi, &y_ref)) in self.y.iter().zip(&self.y_ref).enumerate() {
             trace.references[i].push(y_ref);
             trace.outputs[i].push(yi);
-            let (value, s) = self.isi[i].update(yi, y_ref, dt);
-            self.status |= s;
-            isi_total += value;
-            self.max_error[i] = self.max_error[i].max((yi - y_ref).abs());
         }
         trace.isi.push(isi_total);
         for (column, &u) in trace.inputs.iter_mut().zip(&self.u_applied) {
@@ -575,23 +611,26 @@ impl<'c> Lane<'c> {
     fn finish(self, sim: &Simulation) -> Trace {
         let mut trace = self.trace;
         let s = &mut trace.summary;
+        s.fault = self.control.fault().map(|fault| Trip {
+            time: fault.time,
+            reason: self.wiring.fault_text(fault.reason),
+            status: fault.status.names().collect(),
+        });
         s.outputs = (0..sim.output_map.len())
             .map(|i| OutputSummary {
                 name: sim.output_names[i].clone(),
-                isi: self.isi[i].value(),
-                max_abs_error: self.max_error[i],
+                isi: self.figures.isi(i),
+                max_abs_error: self.figures.max_error(i),
             })
             .collect();
         s.inputs = (0..sim.input_map.len())
             .map(|j| InputSummary {
                 name: sim.input_names[j].clone(),
-                peak: self.peak[j],
+                peak: self.figures.peak(j),
                 saturated_samples: self.saturated[j],
             })
             .collect();
-        s.isi = s.outputs.iter().map(|o| o.isi).sum();
-        s.max_abs_error = s.outputs.iter().map(|o| o.max_abs_error).fold(0.0, f64::max);
-        s.peak_input = s.inputs.iter().map(|u| u.peak).fold(0.0, f64::max);
+        (s.isi, s.max_abs_error, s.peak_input) = self.figures.totals();
         s.status = self.status.names().collect();
         trace
     }

@@ -15,6 +15,7 @@ use super::SimError;
 use liectl_dsl::diag::Diagnostic;
 use liectl_dsl::model::Model;
 use liectl_dsl::source::{SourceFile, Span};
+use liectl_runtime::EstimatorConfig;
 use liectl_runtime::sensor::EncoderConfig;
 use liectl_runtime::trajectory::{MAX_SMOOTHNESS, Profile, ProfileError};
 use std::path::{Path, PathBuf};
@@ -93,19 +94,7 @@ pub struct EncoderSensor {
     pub state: usize,
     pub config: EncoderConfig,
     pub velocity: Option<usize>,
-    pub estimator: Estimator,
-}
-
-/// A velocity estimator from quantized positions (`liectl_runtime::estimator`).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Estimator {
-    /// Backward difference and first-order low-pass with this cutoff, Hz.
-    LowPass { cutoff_hz: f64 },
-    /// Levant's first-order differentiator, explicit discrete form; `lipschitz` bounds the
-    /// position's second derivative (rad/s^2).
-    Levant { lipschitz: f64 },
-    /// The first-order differentiator discretized by implicit Euler.
-    ImplicitLevant { lipschitz: f64 },
+    pub estimator: EstimatorConfig<f64>,
 }
 
 /// One input's actuator: saturation limits and DAC resolution over them.
@@ -639,13 +628,13 @@ impl Resolver<'_> {
                 );
                 return None;
             }
-            (None, _) => Estimator::LowPass { cutoff_hz: DEFAULT_CUTOFF_HZ },
+            (None, _) => EstimatorConfig::LowPass { cutoff_hz: DEFAULT_CUTOFF_HZ },
         };
         let config = EncoderConfig { counts_per_rev: counts, counter_bits: bits, max_jump_counts: max_jump };
         Some(EncoderSensor { state: state?, config, velocity, estimator })
     }
 
-    fn estimator(&mut self, key: &str, spec: &toml::Spanned<raw::Estimator>) -> Option<Estimator> {
+    fn estimator(&mut self, key: &str, spec: &toml::Spanned<raw::Estimator>) -> Option<EstimatorConfig<f64>> {
         let e = spec.get_ref();
         let kind = e.kind.get_ref().as_str();
         let kinds = ["low_pass", "levant", "implicit_levant"];
@@ -677,15 +666,15 @@ impl Resolver<'_> {
                     Some(v) => self.positive(&format!("{key}.cutoff_hz"), v)?,
                     None => DEFAULT_CUTOFF_HZ,
                 };
-                Some(Estimator::LowPass { cutoff_hz })
+                Some(EstimatorConfig::LowPass { cutoff_hz })
             }
             "levant" | "implicit_levant" => {
                 unused(self, "cutoff_hz", &e.cutoff_hz);
                 let lipschitz = needs(self, "lipschitz", &e.lipschitz)?;
                 Some(if kind == "levant" {
-                    Estimator::Levant { lipschitz }
+                    EstimatorConfig::Levant { lipschitz }
                 } else {
-                    Estimator::ImplicitLevant { lipschitz }
+                    EstimatorConfig::ImplicitLevant { lipschitz }
                 })
             }
             other => {
