@@ -85,20 +85,17 @@ pub struct ControllerIr {
     pub labels: Vec<(Operand, String)>,
 }
 
-/// How the runtime finishes a step, with the program's outputs in this order. With m
-/// outputs, each "per output" item is m outputs (output 0's first), and the decoupling
-/// matrix A is m x m outputs, row by row (one entry, L_g L_f^(r-1) h, for m = 1), or
-/// A^-1 row by row where [`ControllerIr::inverse`] says so.
+/// How the runtime finishes a step: the kind's gains, and the layout of the program's
+/// outputs ([`Finish::outputs`]). A is L_g L_f^(r-1) h for m = 1.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Finish {
-    /// Outputs: [numerator v_i - L_f^r_i h_i per output, A, e_0 per output]. `c0` per
-    /// output with an integral.
+    /// Outputs: [numerator v_i - L_f^r_i h_i per output, A, e_0 per output].
     Fl {
         /// The integral gain `c0` of each output, when the law has an integral.
         integral: Option<Vec<Number>>,
     },
     /// Outputs: [σ per output, numerator per output (the equivalent control's, else 0), A,
-    /// e_0 per output]. `a`, `w` (and `α_0` with the integral) per output.
+    /// e_0 per output].
     Sta {
         /// The gain `a` of each output.
         a: Vec<Number>,
@@ -112,6 +109,35 @@ pub enum Finish {
         /// The integral gain (0: no integral).
         ki: Number,
     },
+}
+
+/// Where each quantity the runtime's end of step reads (`liectl_runtime::control::StepValues`)
+/// is among a step program's outputs: ranges of output indices, each "per output" range
+/// m long (output 0's first), the decoupling block m x m row by row.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct StepOutputs {
+    /// σ per output (super-twisting; empty for the others).
+    pub sigma: std::ops::Range<usize>,
+    /// The numerator per output: v_i - L_f^(r_i) h_i (FL), the equivalent control's
+    /// (super-twisting; the constant 0 without it), -k_p e - k_d e' (PID).
+    pub numerator: std::ops::Range<usize>,
+    /// A(x), or A(x)^-1 where [`ControllerIr::inverse`] says so; empty for the PID, which
+    /// has none.
+    pub decoupling: std::ops::Range<usize>,
+    /// e_0 per output, the integral states' rate (PID: e).
+    pub e0: std::ops::Range<usize>,
+}
+
+impl Finish {
+    /// The layout of the step program's outputs, with `m` outputs.
+    pub fn outputs(&self, m: usize) -> StepOutputs {
+        let sigma = if matches!(self, Finish::Sta { .. }) { m } else { 0 };
+        let matrix = if matches!(self, Finish::Pid { .. }) { 0 } else { m * m };
+        let numerator = sigma..sigma + m;
+        let decoupling = numerator.end..numerator.end + matrix;
+        let e0 = decoupling.end..decoupling.end + m;
+        StepOutputs { sigma: 0..sigma, numerator, decoupling, e0 }
+    }
 }
 
 /// Lowers a synthesized model to programs.
@@ -522,6 +548,7 @@ fn lower_controller(
             (b.finish(vec![base, e]), Finish::Pid { ki: *ki }, labels)
         }
     };
+    debug_assert_eq!(program.outputs.len(), finish.outputs(channels.len()).e0.end);
     ControllerIr { controller: c.clone(), program, finish, inverse: decoupling.inverse, gains, labels }
 }
 

@@ -31,15 +31,14 @@ fn every_example_emits_valid_rust() {
 }
 
 /// The generated code of a MIMO model (the two-masses fixture of `tests/`): A(x) and
-/// v - b per output in the program, solved by the runtime's `finish_fl_mimo` and
-/// `finish_sta_mimo`.
+/// v - b per output in the program, solved by the runtime's `LawState::finish`.
 #[test]
 fn mimo_model_code() {
     let path = common::examples_dir().join("../tests/models/two_masses.lie");
     let file = common::load(&path);
     let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
     let code = emit::file(&compiled, "tests/models/two_masses.lie", Some(Float::F64)).expect("valid Rust");
-    assert!(code.contains("finish_fl_mimo") && code.contains("finish_sta_mimo"));
+    assert!(code.contains("Gains::Fl") && code.contains("Gains::Sta") && code.contains("Decoupling::Matrix"));
     insta::assert_snapshot!("two_masses_f64", code);
 }
 

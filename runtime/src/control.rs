@@ -39,15 +39,6 @@ pub struct Telemetry<T> {
     pub unsaturated: T,
 }
 
-/// A controller's internal states (zero at `reset`); a kind uses those it needs.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct InternalState<T> {
-    /// ∫e (IFL, ISTA, PID).
-    pub integral: T,
-    /// ν, the super-twisting integral state.
-    pub twisting: T,
-}
-
 /// An input's limits; unlimited sides are infinite.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Limits<T> {
@@ -97,7 +88,7 @@ pub fn input_faults<T: Real>(x: &[T], reference: &[T], dt: T) -> Status {
 }
 
 /// The safe output, with `flag` set.
-pub fn fault<T: Real>(limits: Limits<T>, flag: Status) -> Output<T> {
+fn fault<T: Real>(limits: Limits<T>, flag: Status) -> Output<T> {
     let safe = limits.safe();
     Output { value: safe, unsaturated: safe, status: flag }
 }
@@ -286,7 +277,7 @@ fn faulted<T>(out: &Output<T>) -> bool {
 /// The end of a feedback-linearizing step: u = (v - L_f^r h) / (L_g L_f^(r-1) h), given
 /// `numerator` = v - L_f^r h. With an integral (IFL), `integral` is (∫e, c_0): ∫e moves by
 /// e_0 dt, and u depends on it through -c_0 / (L_g L_f^(r-1) h).
-pub fn finish_fl<T: Real>(
+fn finish_fl<T: Real>(
     numerator: T,
     decoupling: T,
     e0: T,
@@ -305,20 +296,20 @@ pub fn finish_fl<T: Real>(
 
 /// The super-twisting gains and states of one step.
 #[derive(Debug)]
-pub struct Twisting<'a, T> {
+struct Twisting<'a, T> {
     /// `a` and `W` of eq. (13).
-    pub a: T,
-    pub w: T,
+    a: T,
+    w: T,
     /// ν, the twisting integral: ν' = -W sign(σ).
-    pub nu: &'a mut T,
+    nu: &'a mut T,
     /// With the integral surface (ISTA): (∫e, α_0), σ depending on ∫e through α_0.
-    pub integral: Option<(&'a mut T, T)>,
+    integral: Option<(&'a mut T, T)>,
 }
 
 /// The end of a super-twisting step: u = (numerator - a sqrt|σ| sign σ + ν) / (L_g
 /// L_f^(r-1) h), where `numerator` is the equivalent control's (0 for the paper's literal
 /// law (13)); then ν and ∫e advance by forward Euler, with anti-windup.
-pub fn finish_sta<T: Real>(
+fn finish_sta<T: Real>(
     sigma: T,
     numerator: T,
     decoupling: T,
@@ -341,7 +332,7 @@ pub fn finish_sta<T: Real>(
 }
 
 /// The end of a PID step: u = base - k_i ∫e, with `base` = -k_p e - k_d e'.
-pub fn finish_pid<T: Real>(base: T, e: T, integral: &mut T, ki: T, dt: T, limits: Limits<T>) -> Output<T> {
+fn finish_pid<T: Real>(base: T, e: T, integral: &mut T, ki: T, dt: T, limits: Limits<T>) -> Output<T> {
     let out = saturate(base - ki * *integral, limits);
     if !faulted(&out) {
         integrate(integral, e, dt, -ki, &out, limits);
@@ -349,10 +340,11 @@ pub fn finish_pid<T: Real>(base: T, e: T, integral: &mut T, ki: T, dt: T, limits
     out
 }
 
-/// A MIMO controller's internal states, one of each per output (zero at `reset`).
+/// A controller's internal states, one of each per output (zero at `reset`); a kind uses
+/// those it needs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InternalStates<T, const M: usize> {
-    /// ∫e_i (IFL, ISTA).
+    /// ∫e_i (IFL, ISTA, PID).
     pub integral: [T; M],
     /// ν_i, the super-twisting integral states.
     pub twisting: [T; M],
@@ -364,9 +356,8 @@ impl<T: Real, const M: usize> Default for InternalStates<T, M> {
     }
 }
 
-/// The telemetry of a MIMO step, per output i: σ_i, ∫e_i, ν_i and input i before
-/// saturation.
-pub fn telemetry_all<T: Real, const M: usize>(
+/// The telemetry of a step, per output i: σ_i, ∫e_i, ν_i and input i before saturation.
+fn telemetry_all<T: Real, const M: usize>(
     sigma: [T; M],
     state: &InternalStates<T, M>,
     out: &Outputs<T, M>,
@@ -383,7 +374,7 @@ pub fn telemetry_all<T: Real, const M: usize>(
     t
 }
 
-/// The result of one MIMO step's output stage: one value per input.
+/// The result of one step's output stage: one value per input.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Outputs<T, const M: usize> {
     pub value: [T; M],
@@ -409,6 +400,8 @@ pub enum Decoupling<'a, T, const M: usize> {
     /// (`liectl_dsl::inverse`): u = A^-1 n with no solve, the condition estimated from
     /// A^-1 itself.
     Inverse(&'a [[T; M]; M]),
+    /// None: u = n (PID).
+    Identity,
 }
 
 /// u = A^-1 numerator, each entry saturated to its input's limits, and A^-1 (for the
@@ -416,14 +409,18 @@ pub enum Decoupling<'a, T, const M: usize> {
 /// matrix that cannot be inverted (an inverse that is singular), or whose reciprocal
 /// condition number is below `min_rcond`, is `SINGULAR`: every input at its safe output.
 #[inline]
-pub fn solve_and_saturate<T: Real, const M: usize>(
+fn solve_and_saturate<T: Real, const M: usize>(
     numerator: [T; M],
     decoupling: Decoupling<'_, T, M>,
     min_rcond: T,
     limits: [Limits<T>; M],
 ) -> (Outputs<T, M>, [[T; M]; M]) {
     let none = [[T::ZERO; M]; M];
-    let (Decoupling::Matrix(entries) | Decoupling::Inverse(entries)) = decoupling;
+    let identity: [[T; M]; M] = core::array::from_fn(|i| core::array::from_fn(|j| T::from_f64(f64::from(i == j))));
+    let entries = match decoupling {
+        Decoupling::Matrix(entries) | Decoupling::Inverse(entries) => entries,
+        Decoupling::Identity => &identity,
+    };
     if !all_finite(&numerator) || !entries.iter().all(|row| all_finite(row)) {
         // An infinite entry of A^-1 (no NaN anywhere) is a singular A: a parameter that
         // zeroes a row of A (a stiffness set to 0) divides by 0 in A^-1's closed form.
@@ -437,6 +434,7 @@ pub fn solve_and_saturate<T: Real, const M: usize>(
         Decoupling::Inverse(b) => {
             crate::decoupling::condition(b).map(|rcond| crate::decoupling::Inverse { inverse: *b, rcond })
         }
+        Decoupling::Identity => Some(crate::decoupling::Inverse { inverse: identity, rcond: T::ONE }),
     };
     let Some(inverse) = inverse else {
         return (fault_all(limits, Status::SINGULAR), none);
@@ -465,7 +463,7 @@ pub fn solve_and_saturate<T: Real, const M: usize>(
 /// Integrates each `state[i]' = rate[i]` over `dt` (forward Euler), with [`integrate`]'s
 /// anti-windup rule over every input the state moves: `sensitivity[j][i]` is
 /// d u_j / d state_i.
-pub fn integrate_all<T: Real, const M: usize>(
+fn integrate_all<T: Real, const M: usize>(
     state: &mut [T; M],
     rate: [T; M],
     dt: T,
@@ -496,7 +494,7 @@ fn scaled_columns<T: Real, const M: usize>(inverse: &[[T; M]; M], c: &[T; M]) ->
 /// `integral` is (∫e, c_0 per output): ∫e_i moves by e_0i dt, unless that winds up a
 /// saturated input.
 #[inline]
-pub fn finish_fl_mimo<T: Real, const M: usize>(
+fn finish_fl_mimo<T: Real, const M: usize>(
     numerator: [T; M],
     decoupling: Decoupling<'_, T, M>,
     e0: [T; M],
@@ -516,13 +514,13 @@ pub fn finish_fl_mimo<T: Real, const M: usize>(
 
 /// The super-twisting gains and states of a MIMO step, one entry per output.
 #[derive(Debug)]
-pub struct TwistingAll<'a, T, const M: usize> {
-    pub a: [T; M],
-    pub w: [T; M],
+struct TwistingAll<'a, T, const M: usize> {
+    a: [T; M],
+    w: [T; M],
     /// ν_i' = -W_i sign(σ_i).
-    pub nu: &'a mut [T; M],
+    nu: &'a mut [T; M],
     /// With integral surfaces (ISTA): (∫e, α_0 per output).
-    pub integral: Option<(&'a mut [T; M], [T; M])>,
+    integral: Option<(&'a mut [T; M], [T; M])>,
 }
 
 /// The end of a MIMO super-twisting step: u = A(x)^-1 w with
@@ -532,7 +530,7 @@ pub struct TwistingAll<'a, T, const M: usize> {
 // The twisting gains and states are one argument; the rest are the law's own inputs.
 #[allow(clippy::too_many_arguments)]
 #[inline]
-pub fn finish_sta_mimo<T: Real, const M: usize>(
+fn finish_sta_mimo<T: Real, const M: usize>(
     sigma: [T; M],
     numerator: [T; M],
     decoupling: Decoupling<'_, T, M>,
@@ -558,4 +556,159 @@ pub fn finish_sta_mimo<T: Real, const M: usize>(
         }
     }
     out
+}
+
+/// The gains a law's end of step needs, per output (`liectl_dsl::ir::Finish`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Gains<T, const M: usize> {
+    /// Feedback linearization; with integrals (IFL), each output's `c_0`.
+    Fl { integral: Option<[T; M]> },
+    /// Super-twisting: `a` and `W` of eq. (13), and with integral surfaces (ISTA) each
+    /// surface's `α_0`.
+    Sta { a: [T; M], w: [T; M], integral: Option<[T; M]> },
+    /// PID: the integral gain.
+    Pid { ki: T },
+}
+
+/// What a step's program computed, by name (the layout of its outputs is
+/// `liectl_dsl::ir::StepOutputs`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepValues<'a, T, const M: usize> {
+    /// σ_i, the sliding variables (super-twisting; 0 for the others).
+    pub sigma: [T; M],
+    /// FL: v_i - L_f^(r_i) h_i. Super-twisting: the equivalent control's numerator (0 for
+    /// the paper's literal law (13)). PID: -k_p e - k_d e'.
+    pub numerator: [T; M],
+    /// A(x) or its inverse; [`Decoupling::Identity`] for the PID.
+    pub decoupling: Decoupling<'a, T, M>,
+    /// e_0,i, the rate of the integral states (PID: e).
+    pub e0: [T; M],
+}
+
+/// The end of every step, for every kind and any number of outputs: u from the program's
+/// values, saturated, and the internal states advanced with anti-windup (none on a fault).
+///
+/// - FL: u = A^-1 n; with integrals, ∫e_i moves by e_0,i dt, and u through -c_0,i.
+/// - Super-twisting: u = A^-1 (n_i - a_i sqrt|σ_i| sign σ_i + ν_i)_i; ν_i' = -W_i sign σ_i,
+///   ∫e_i' = e_0,i, σ_i depending on ∫e_i through α_0,i.
+/// - PID: u = n - k_i ∫e, ∫e' = e.
+///
+/// With one output and A(x) itself (not its inverse), A is the scalar L_g L_f^(r-1) h and
+/// u a division: no solve, no condition number (0).
+#[inline]
+pub fn finish<T: Real, const M: usize>(
+    gains: &Gains<T, M>,
+    values: StepValues<'_, T, M>,
+    state: &mut InternalStates<T, M>,
+    min_rcond: T,
+    dt: T,
+    limits: [Limits<T>; M],
+) -> Outputs<T, M> {
+    if M == 1 && !matches!(values.decoupling, Decoupling::Inverse(_)) {
+        let decoupling = match values.decoupling {
+            Decoupling::Matrix(a) => a[0][0],
+            _ => T::ONE,
+        };
+        let (sigma, numerator, e0, limits) = (values.sigma[0], values.numerator[0], values.e0[0], limits[0]);
+        let InternalStates { integral, twisting } = state;
+        let (integral, nu) = (&mut integral[0], &mut twisting[0]);
+        let out = match *gains {
+            Gains::Fl { integral: c0 } => {
+                finish_fl(numerator, decoupling, e0, c0.map(|c| (integral, c[0])), dt, limits)
+            }
+            Gains::Sta { a, w, integral: alpha0 } => {
+                let twisting = Twisting { a: a[0], w: w[0], nu, integral: alpha0.map(|c| (integral, c[0])) };
+                finish_sta(sigma, numerator, decoupling, e0, twisting, dt, limits)
+            }
+            Gains::Pid { ki } => finish_pid(numerator, e0, integral, ki, dt, limits),
+        };
+        return Outputs {
+            value: [out.value; M],
+            unsaturated: [out.unsaturated; M],
+            status: out.status,
+            rcond: T::ZERO,
+        };
+    }
+    let StepValues { sigma, numerator, decoupling, e0 } = values;
+    match *gains {
+        Gains::Fl { integral } => {
+            let integral = integral.map(|c| (&mut state.integral, c));
+            finish_fl_mimo(numerator, decoupling, e0, integral, min_rcond, dt, limits)
+        }
+        Gains::Sta { a, w, integral } => {
+            let integral = integral.map(|c| (&mut state.integral, c));
+            let twisting = TwistingAll { a, w, nu: &mut state.twisting, integral };
+            finish_sta_mimo(sigma, numerator, decoupling, e0, twisting, min_rcond, dt, limits)
+        }
+        Gains::Pid { ki } => {
+            // u_i = n_i - k_i ∫e_i: FL through the identity, with c_0 = k_i.
+            let mut n = numerator;
+            for (n, &w) in n.iter_mut().zip(&state.integral) {
+                *n -= ki * w;
+            }
+            let integral = Some((&mut state.integral, [ki; M]));
+            finish_fl_mimo(n, Decoupling::Identity, e0, integral, min_rcond, dt, limits)
+        }
+    }
+}
+
+/// A law's run-time state: its internal states, and what the last step reported.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LawState<T, const M: usize> {
+    pub internal: InternalStates<T, M>,
+    /// The last step's flags.
+    pub status: Status,
+    /// The last step's σ, integral states and unsaturated input, per output.
+    pub telemetry: [Telemetry<T>; M],
+    /// The last step's reciprocal condition number of A(x) in the 1-norm (0 when nothing
+    /// was inverted: one output, or a fault).
+    pub rcond: T,
+}
+
+impl<T: Real, const M: usize> Default for LawState<T, M> {
+    fn default() -> Self {
+        LawState {
+            internal: InternalStates::default(),
+            status: Status::empty(),
+            telemetry: [Telemetry { sigma: T::ZERO, integral: T::ZERO, twisting: T::ZERO, unsaturated: T::ZERO }; M],
+            rcond: T::ZERO,
+        }
+    }
+}
+
+impl<T: Real, const M: usize> LawState<T, M> {
+    /// Back to zero states and no flags.
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+
+    /// The safe output of every input, for a step whose inputs are faulty (`flag`,
+    /// [`input_faults`]); no internal state moves.
+    pub fn fault(&mut self, limits: [Limits<T>; M], flag: Status) -> [T; M] {
+        let out = fault_all(limits, flag);
+        self.status = out.status;
+        self.rcond = out.rcond;
+        for (t, &u) in self.telemetry.iter_mut().zip(&out.unsaturated) {
+            t.unsaturated = u;
+        }
+        out.value
+    }
+
+    /// The end of the step ([`finish`]), recorded.
+    #[inline]
+    pub fn finish(
+        &mut self,
+        gains: &Gains<T, M>,
+        values: StepValues<'_, T, M>,
+        min_rcond: T,
+        dt: T,
+        limits: [Limits<T>; M],
+    ) -> [T; M] {
+        let sigma = values.sigma;
+        let out = finish(gains, values, &mut self.internal, min_rcond, dt, limits);
+        self.status = out.status;
+        self.rcond = out.rcond;
+        self.telemetry = telemetry_all(sigma, &self.internal, &out);
+        out.value
+    }
 }

@@ -8,10 +8,11 @@
 //! does; the tape gives bit for bit what `Program::eval_into` gives.
 
 use liectl_dsl::Compiled;
-use liectl_dsl::ir::{ControllerIr, Finish};
+use liectl_dsl::ir::{ControllerIr, Finish, StepOutputs};
 use liectl_dsl::sym::{SymbolId, Tape};
-use liectl_runtime::control::{self, Decoupling, InternalState, InternalStates, Twisting, TwistingAll};
+use liectl_runtime::control::{self, Decoupling, Gains, InternalStates, LawState, StepValues};
 use liectl_runtime::{Limits, Status, Telemetry};
+use std::array::from_fn;
 
 /// One controller block of a model, run without compiling anything.
 #[derive(Clone, Debug)]
@@ -19,6 +20,8 @@ pub struct Interpreted {
     ir: ControllerIr,
     /// `ir.finish` and the least reciprocal condition number, converted to `f64` once.
     finish: FinishValues,
+    /// Where the runtime's values are among the program's outputs.
+    layout: StepOutputs,
     min_rcond: f64,
     name: String,
     /// The controller's program in register form.
@@ -36,8 +39,9 @@ pub struct Interpreted {
     param_registers: Vec<(String, Option<usize>)>,
     /// Each input's limits.
     limits: Vec<Limits<f64>>,
-    /// One internal state per output.
-    state: Vec<InternalState<f64>>,
+    /// ∫e_i and ν_i, one per output.
+    integral: Vec<f64>,
+    twisting: Vec<f64>,
     status: Status,
     /// One per output.
     telemetry: Vec<Telemetry<f64>>,
@@ -65,6 +69,18 @@ impl FinishValues {
                 FinishValues::Sta { a: values(a), w: values(w), integral: integral.as_deref().map(values) }
             }
             Finish::Pid { ki } => FinishValues::Pid { ki: ki.to_f64() },
+        }
+    }
+
+    /// The gains as the runtime takes them, for `M` outputs.
+    fn gains<const M: usize>(&self) -> Gains<f64, M> {
+        let array = |v: &[f64]| -> [f64; M] { from_fn(|i| v[i]) };
+        match self {
+            FinishValues::Fl { integral } => Gains::Fl { integral: integral.as_deref().map(array) },
+            FinishValues::Sta { a, w, integral } => {
+                Gains::Sta { a: array(a), w: array(w), integral: integral.as_deref().map(array) }
+            }
+            FinishValues::Pid { ki } => Gains::Pid { ki: *ki },
         }
     }
 }
@@ -99,6 +115,7 @@ impl Interpreted {
         let register = |s: SymbolId| tape.symbol_register(s);
         Some(Interpreted {
             finish: FinishValues::new(&ir.finish),
+            layout: ir.finish.outputs(m),
             min_rcond: ir.controller.min_rcond.to_f64(),
             name: name.to_string(),
             state_registers: model.states.iter().map(|s| register(s.symbol)).collect(),
@@ -109,7 +126,8 @@ impl Interpreted {
             stale: true,
             tape,
             limits,
-            state: vec![InternalState::default(); m],
+            integral: vec![0.0; m],
+            twisting: vec![0.0; m],
             status: Status::empty(),
             telemetry: vec![Telemetry::default(); m],
             rcond: 0.0,
@@ -148,7 +166,8 @@ impl Interpreted {
     }
 
     pub fn reset(&mut self) {
-        self.state.iter_mut().for_each(|s| *s = InternalState::default());
+        self.integral.fill(0.0);
+        self.twisting.fill(0.0);
         self.status = Status::empty();
         self.telemetry.iter_mut().for_each(|t| *t = Telemetry::default());
         self.rcond = 0.0;
@@ -176,152 +195,84 @@ impl Interpreted {
 
     /// One control sample, as the generated `step` does it (`u` has one entry per input).
     pub fn step(&mut self, x: &[f64], reference: &[f64], dt: f64, u: &mut [f64]) -> Status {
-        let m = self.limits.len();
         let faults = control::input_faults(x, reference, dt);
-        if !faults.is_empty() {
-            for (i, &limits) in self.limits.iter().enumerate() {
-                let out = control::fault(limits, faults);
-                self.status = out.status;
-                self.telemetry[i].unsaturated = out.unsaturated;
-                u[i] = out.value;
-            }
-            if m > 1 {
-                self.rcond = 0.0;
-            }
-            log_into(&mut self.log, &self.telemetry, self.rcond);
-            return self.status;
+        if faults.is_empty() {
+            self.run_program(x, reference);
         }
+        self.status = match self.limits.len() {
+            1 => self.finish::<1>(faults, dt, u),
+            2 => self.finish::<2>(faults, dt, u),
+            3 => self.finish::<3>(faults, dt, u),
+            4 => self.finish::<4>(faults, dt, u),
+            5 => self.finish::<5>(faults, dt, u),
+            _ => self.finish::<MAX_OUTPUTS>(faults, dt, u),
+        };
+        log_into(&mut self.log, &self.telemetry, self.rcond);
+        self.status
+    }
+
+    /// The program on the state, the reference and the integral states, into `outputs`.
+    fn run_program(&mut self, x: &[f64], reference: &[f64]) {
         if self.stale {
             self.tape.run_invariant(&mut self.registers);
             self.stale = false;
         }
         let r = &mut self.registers;
-        for (&register, &v) in self.state_registers.iter().zip(x) {
-            if let Some(register) = register {
-                r[register] = v;
-            }
-        }
-        for (&register, &v) in self.reference_registers.iter().zip(reference) {
-            if let Some(register) = register {
-                r[register] = v;
-            }
-        }
-        for (&register, state) in self.integral_registers.iter().zip(&self.state) {
-            if let Some(register) = register {
-                r[register] = state.integral;
+        let inputs = [(&self.state_registers, x), (&self.reference_registers, reference)];
+        for (registers, values) in inputs.into_iter().chain([(&self.integral_registers, &self.integral[..])]) {
+            for (&register, &v) in registers.iter().zip(values) {
+                if let Some(register) = register {
+                    r[register] = v;
+                }
             }
         }
         self.tape.run(r);
         self.tape.outputs_into(r, &mut self.outputs);
-        if m > 1 {
-            self.status = match m {
-                2 => self.finish_mimo::<2>(dt, u),
-                3 => self.finish_mimo::<3>(dt, u),
-                4 => self.finish_mimo::<4>(dt, u),
-                5 => self.finish_mimo::<5>(dt, u),
-                _ => self.finish_mimo::<MAX_OUTPUTS>(dt, u),
+    }
+
+    /// The end of a step with `M` outputs, as the generated code does it: the safe output
+    /// on `faults`, else the program's outputs (laid out as [`StepOutputs`] says) through
+    /// the runtime's `LawState::finish`.
+    fn finish<const M: usize>(&mut self, faults: Status, dt: f64, u: &mut [f64]) -> Status {
+        let mut law = LawState::<f64, M> {
+            internal: InternalStates {
+                integral: from_fn(|i| self.integral[i]),
+                twisting: from_fn(|i| self.twisting[i]),
+            },
+            status: self.status,
+            telemetry: from_fn(|i| self.telemetry[i]),
+            rcond: self.rcond,
+        };
+        let limits: [Limits<f64>; M] = from_fn(|i| self.limits[i]);
+        let value = if faults.is_empty() {
+            let (o, layout) = (&self.outputs, &self.layout);
+            let take = |r: &std::ops::Range<usize>| -> [f64; M] {
+                from_fn(|i| if r.is_empty() { 0.0 } else { o[r.start + i] })
             };
-            log_into(&mut self.log, &self.telemetry, self.rcond);
-            return self.status;
-        }
-        let o = &self.outputs;
-        let limits = self.limits[0];
-        let state = &mut self.state[0];
-        let mut sigma = 0.0;
-        let out = match &self.finish {
-            FinishValues::Fl { integral } => {
-                let integral = integral.as_ref().map(|c0| (&mut state.integral, c0[0]));
-                control::finish_fl(o[0], o[1], o[2], integral, dt, limits)
-            }
-            FinishValues::Sta { a, w, integral } => {
-                sigma = o[0];
-                let twisting = Twisting {
-                    a: a[0],
-                    w: w[0],
-                    nu: &mut state.twisting,
-                    integral: integral.as_ref().map(|alpha0| (&mut state.integral, alpha0[0])),
-                };
-                control::finish_sta(o[0], o[1], o[2], o[3], twisting, dt, limits)
-            }
-            FinishValues::Pid { ki } => control::finish_pid(o[0], o[1], &mut state.integral, *ki, dt, limits),
+            let at = layout.decoupling.start;
+            let matrix: [[f64; M]; M] = from_fn(|i| from_fn(|j| o.get(at + i * M + j).copied().unwrap_or(0.0)));
+            let decoupling = match (layout.decoupling.is_empty(), self.ir.inverse) {
+                (true, _) => Decoupling::Identity,
+                (false, true) => Decoupling::Inverse(&matrix),
+                (false, false) => Decoupling::Matrix(&matrix),
+            };
+            let values = StepValues {
+                sigma: take(&layout.sigma),
+                numerator: take(&layout.numerator),
+                decoupling,
+                e0: take(&layout.e0),
+            };
+            law.finish(&self.finish.gains::<M>(), values, self.min_rcond, dt, limits)
+        } else {
+            law.fault(limits, faults)
         };
-        self.status = out.status;
-        self.telemetry[0] =
-            Telemetry { sigma, integral: state.integral, twisting: state.twisting, unsaturated: out.unsaturated };
-        u[0] = out.value;
-        log_into(&mut self.log, &self.telemetry, self.rcond);
-        self.status
+        self.integral.copy_from_slice(&law.internal.integral);
+        self.twisting.copy_from_slice(&law.internal.twisting);
+        self.telemetry.copy_from_slice(&law.telemetry);
+        self.rcond = law.rcond;
+        u[..M].copy_from_slice(&value);
+        law.status
     }
-
-    /// The end of a step with `M` outputs: the program's outputs (laid out as
-    /// [`Finish`] says) through `finish_fl_mimo` or `finish_sta_mimo`, as the generated
-    /// code calls them.
-    fn finish_mimo<const M: usize>(&mut self, dt: f64, u: &mut [f64]) -> Status {
-        let o = &self.outputs;
-        let take = |at: usize| -> [f64; M] { std::array::from_fn(|i| o[at + i]) };
-        let matrix = |at: usize| -> [[f64; M]; M] { std::array::from_fn(|i| take(at + i * M)) };
-        let inverse = self.ir.inverse;
-        let numbers = |v: &[f64]| -> [f64; M] { std::array::from_fn(|i| v[i]) };
-        let limits: [Limits<f64>; M] = std::array::from_fn(|i| self.limits[i]);
-        let mut states = InternalStates::<f64, M>::default();
-        for (i, s) in self.state.iter().enumerate() {
-            states.integral[i] = s.integral;
-            states.twisting[i] = s.twisting;
-        }
-        let min_rcond = self.min_rcond;
-        let (out, sigma) = match &self.finish {
-            FinishValues::Fl { integral } => {
-                let integral = integral.as_ref().map(|c0| (&mut states.integral, numbers(c0)));
-                let a = matrix(M);
-                let out = control::finish_fl_mimo(
-                    take(0),
-                    decoupling(&a, inverse),
-                    take(M + M * M),
-                    integral,
-                    min_rcond,
-                    dt,
-                    limits,
-                );
-                (out, [0.0; M])
-            }
-            FinishValues::Sta { a, w, integral } => {
-                let sigma = take(0);
-                let twisting = TwistingAll {
-                    a: numbers(a),
-                    w: numbers(w),
-                    nu: &mut states.twisting,
-                    integral: integral.as_ref().map(|alpha0| (&mut states.integral, numbers(alpha0))),
-                };
-                let a = matrix(2 * M);
-                let out = control::finish_sta_mimo(
-                    sigma,
-                    take(M),
-                    decoupling(&a, inverse),
-                    take(2 * M + M * M),
-                    twisting,
-                    min_rcond,
-                    dt,
-                    limits,
-                );
-                (out, sigma)
-            }
-            FinishValues::Pid { .. } => unreachable!("synthesis refuses `pid` with several outputs"),
-        };
-        for (i, s) in self.state.iter_mut().enumerate() {
-            s.integral = states.integral[i];
-            s.twisting = states.twisting[i];
-        }
-        self.telemetry.copy_from_slice(&control::telemetry_all(sigma, &states, &out));
-        self.rcond = out.rcond;
-        u[..M].copy_from_slice(&out.value);
-        out.status
-    }
-}
-
-/// The program's decoupling block as the runtime takes it: A(x), or A(x)^-1 when the
-/// compiler found it in closed form.
-fn decoupling<const M: usize>(entries: &[[f64; M]; M], inverse: bool) -> Decoupling<'_, f64, M> {
-    if inverse { Decoupling::Inverse(entries) } else { Decoupling::Matrix(entries) }
 }
 
 impl crate::sim::SimController for Interpreted {

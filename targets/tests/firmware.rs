@@ -36,7 +36,9 @@ fn root() -> PathBuf {
 }
 
 fn work_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("firmware-tests")
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("firmware-tests");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }
 
 /// Fails loudly if the toolchain the firmware needs is missing.

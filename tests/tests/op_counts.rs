@@ -8,7 +8,7 @@
 mod common;
 
 use liectl_runtime::Real;
-use liectl_runtime::control::{Decoupling, Limits, all_finite, finish_fl_mimo};
+use liectl_runtime::control::{Decoupling, Gains, InternalStates, Limits, StepValues, all_finite, finish};
 use liectl_tests::chain::{self, Form};
 use std::cell::Cell;
 use std::cmp::Ordering;
@@ -163,7 +163,7 @@ impl Real for C {
 
 /// The runtime's half of one FL step of an M-output model at A (or A^-1 where
 /// `inverse`), with the numerators `n`, the state and reference checked as the step
-/// checks them: all_finite(x), all_finite(r), dt.is_finite(), then finish_fl_mimo.
+/// checks them: all_finite(x), all_finite(r), dt.is_finite(), then the runtime's `finish`.
 fn runtime_part<const M: usize>(a: &[Vec<f64>], n: &[f64], inverse: bool, states: usize, refs: usize) -> u64 {
     let a: [[C; M]; M] = std::array::from_fn(|i| std::array::from_fn(|j| C(a[i][j])));
     let n: [C; M] = std::array::from_fn(|i| C(n[i]));
@@ -172,7 +172,9 @@ fn runtime_part<const M: usize>(a: &[Vec<f64>], n: &[f64], inverse: bool, states
     let decoupling = if inverse { Decoupling::Inverse(&a) } else { Decoupling::Matrix(&a) };
     let (out, ops) = counted(|| {
         let checked = all_finite(&x) && all_finite(&r) && C(1e-3).is_finite();
-        (checked, finish_fl_mimo(n, decoupling, [C(0.0); M], None, C(1e-9), C(1e-3), limits))
+        let values = StepValues { sigma: [C(0.0); M], numerator: n, decoupling, e0: [C(0.0); M] };
+        let mut state = InternalStates::default();
+        (checked, finish(&Gains::Fl { integral: None }, values, &mut state, C(1e-9), C(1e-3), limits))
     });
     assert!(out.0 && out.1.status.is_empty(), "{:?}", out.1.status);
     ops

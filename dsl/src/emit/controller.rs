@@ -22,7 +22,7 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     let m = model.outputs.len();
     let mimo = m > 1;
     for (i, &s) in ir.integral_symbols.iter().enumerate() {
-        scope.symbols.insert(s, if mimo { quote!(self.state.integral[#i]) } else { quote!(self.state.integral) });
+        scope.symbols.insert(s, quote!(self.law.internal.integral[#i]));
     }
     // Parameter-only work is done once, in `new` and `set_params`, not at every step.
     let params: std::collections::HashSet<_> = model.fixed_symbols().into_iter().collect();
@@ -63,104 +63,13 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     let derive_body = program::statements(exprs, &c.program, &scope, &derive_comments, invariant);
     let params_methods = hoisted.params_methods(derive_body, " New parameter values (the internal states carry on).");
     let o: Vec<TokenStream> = c.program.outputs.iter().map(|&x| scope.operand(exprs, x)).collect();
-    let (finish, sigma) = if mimo { finish_mimo(c, &o, m) } else { finish_siso(c, &o) };
+    let (gains, values) = (gains(&c.finish), step_values(c, &o, m));
+    let min_rcond = constant(c.controller.min_rcond);
     let state_bind = {
         let locals: Vec<_> = model.states.iter().map(|s| names::local(&s.name)).collect();
         quote!(let [#(#locals),*] = *x;)
     };
     let docs = controller_docs(compiled, c);
-    let state_ty = if mimo {
-        quote!(::liectl_runtime::control::InternalStates<T, OUTPUTS>)
-    } else {
-        quote!(::liectl_runtime::control::InternalState<T>)
-    };
-    let telemetry_ty =
-        if mimo { quote!([::liectl_runtime::Telemetry<T>; OUTPUTS]) } else { quote!(::liectl_runtime::Telemetry<T>) };
-    let telemetry_default = if mimo {
-        quote!([::core::default::Default::default(); OUTPUTS])
-    } else {
-        quote!(::core::default::Default::default())
-    };
-    let (fields, init, reset, methods, limits, fault, end, trait_telemetry) = if mimo {
-        (
-            quote! {
-                /// The last step's reciprocal condition number of A(x).
-                rcond: T,
-            },
-            quote!(rcond: T::ZERO,),
-            quote!(self.rcond = T::ZERO;),
-            quote! {
-                /// The first output's part of [`Self::telemetries`].
-                pub fn telemetry(&self) -> ::liectl_runtime::Telemetry<T> {
-                    self.telemetry[0]
-                }
-
-                /// The last step's sliding variable, integral states and unsaturated input of
-                /// each output (output i's with input i's).
-                pub fn telemetries(&self) -> [::liectl_runtime::Telemetry<T>; OUTPUTS] {
-                    self.telemetry
-                }
-
-                /// The last step's reciprocal condition number of the decoupling matrix A(x)
-                /// in the 1-norm (0 if it could not be inverted); the step is `SINGULAR` below
-                /// `min_rcond`.
-                pub fn rcond(&self) -> T {
-                    self.rcond
-                }
-            },
-            quote!(let limits: [::liectl_runtime::Limits<T>; INPUTS] = ::core::array::from_fn(limits::<T>);),
-            quote! {
-                let out = ::liectl_runtime::control::fault_all(limits, faults);
-                self.status = out.status;
-                self.rcond = out.rcond;
-                for (t, &u) in self.telemetry.iter_mut().zip(&out.unsaturated) {
-                    t.unsaturated = u;
-                }
-                return out.value;
-            },
-            quote! {
-                let sigma: [T; OUTPUTS] = #sigma;
-                let out = #finish;
-                self.status = out.status;
-                self.rcond = out.rcond;
-                self.telemetry = ::liectl_runtime::control::telemetry_all(sigma, &self.state, &out);
-                out.value
-            },
-            quote!(self.telemetry[0]),
-        )
-    } else {
-        (
-            quote!(),
-            quote!(),
-            quote!(),
-            quote! {
-                /// The last step's sliding variable, integral states and unsaturated input.
-                pub fn telemetry(&self) -> ::liectl_runtime::Telemetry<T> {
-                    self.telemetry
-                }
-            },
-            quote!(let limits = limits::<T>(0);),
-            quote! {
-                let out = ::liectl_runtime::control::fault(limits, faults);
-                self.status = out.status;
-                self.telemetry.unsaturated = out.unsaturated;
-                return [out.value];
-            },
-            quote! {
-                let sigma: T = #sigma;
-                let out = #finish;
-                self.status = out.status;
-                self.telemetry = ::liectl_runtime::Telemetry {
-                    sigma,
-                    integral: self.state.integral,
-                    twisting: self.state.twisting,
-                    unsaturated: out.unsaturated,
-                };
-                [out.value]
-            },
-            quote!(self.telemetry),
-        )
-    };
     quote! {
         #(#[doc = #docs])*
         #[derive(Clone, Debug)]
@@ -168,52 +77,54 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
             params: Params<T>,
             /// Quantities of the parameters alone, computed when they are set.
             derived: [T; #derived_len],
-            state: #state_ty,
-            status: ::liectl_runtime::Status,
-            telemetry: #telemetry_ty,
-            #fields
+            law: ::liectl_runtime::control::LawState<T, OUTPUTS>,
         }
 
         impl<T: ::liectl_runtime::Real> #ty<T> {
             pub fn new(params: Params<T>) -> Self {
-                #ty {
-                    derived: Self::derive(&params),
-                    params,
-                    state: ::core::default::Default::default(),
-                    status: ::liectl_runtime::Status::empty(),
-                    telemetry: #telemetry_default,
-                    #init
-                }
+                #ty { derived: Self::derive(&params), params, law: ::core::default::Default::default() }
             }
 
             #params_methods
 
             pub fn reset(&mut self) {
-                self.state = ::core::default::Default::default();
-                self.status = ::liectl_runtime::Status::empty();
-                self.telemetry = #telemetry_default;
-                #reset
+                self.law.reset();
             }
 
             /// The last step's flags.
             pub fn status(&self) -> ::liectl_runtime::Status {
-                self.status
+                self.law.status
             }
 
-            #methods
+            /// The first output's part of [`Self::telemetries`].
+            pub fn telemetry(&self) -> ::liectl_runtime::Telemetry<T> {
+                self.law.telemetry[0]
+            }
+
+            /// The last step's sliding variable, integral states and unsaturated input of
+            /// each output (output i's with input i's).
+            pub fn telemetries(&self) -> [::liectl_runtime::Telemetry<T>; OUTPUTS] {
+                self.law.telemetry
+            }
+
+            /// The last step's reciprocal condition number of the decoupling matrix A(x) in
+            /// the 1-norm (0 with one output, where nothing is inverted, and after a fault).
+            pub fn rcond(&self) -> T {
+                self.law.rcond
+            }
 
             /// One control sample (see the type's documentation for the law).
             pub fn step(&mut self, x: &[T; STATES], reference: &[T; REF_LEN], dt: T) -> [T; INPUTS] {
-                #limits
+                let limits: [::liectl_runtime::Limits<T>; OUTPUTS] = ::core::array::from_fn(limits::<T>);
                 let faults = ::liectl_runtime::control::input_faults(x, reference, dt);
                 if !faults.is_empty() {
-                    #fault
+                    return self.law.fault(limits, faults);
                 }
                 let p = &self.params;
                 let [#(#derived),*] = self.derived;
                 #state_bind
                 #body
-                #end
+                self.law.finish(&#gains, #values, #min_rcond, dt, limits)
             }
         }
 
@@ -225,109 +136,64 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
                 #ty::step(self, x, reference, dt)
             }
             fn status(&self) -> ::liectl_runtime::Status {
-                self.status
+                self.law.status
             }
             fn telemetry(&self) -> ::liectl_runtime::Telemetry<T> {
-                #trait_telemetry
+                self.law.telemetry[0]
             }
         }
     }
 }
 
-/// The end of a one-output step: `finish_fl`, `finish_sta` or `finish_pid`, and σ.
-fn finish_siso(c: &ControllerIr, o: &[TokenStream]) -> (TokenStream, TokenStream) {
-    let option = |state: TokenStream, gain: Option<&Vec<crate::sym::Number>>| match gain {
-        Some(g) => {
-            let g = constant(g[0]);
-            quote!(::core::option::Option::Some((&mut self.state.#state, #g)))
-        }
-        None => quote!(::core::option::Option::None),
-    };
-    match &c.finish {
-        Finish::Fl { integral } => {
-            let (num, dec, e0) = (&o[0], &o[1], &o[2]);
-            let integral = option(quote!(integral), integral.as_ref());
-            (quote!(::liectl_runtime::control::finish_fl(#num, #dec, #e0, #integral, dt, limits)), quote!(T::ZERO))
-        }
-        Finish::Sta { a, w, integral } => {
-            let (sigma, num, dec, e0) = (&o[0], &o[1], &o[2], &o[3]);
-            let (a, w) = (constant(a[0]), constant(w[0]));
-            let integral = option(quote!(integral), integral.as_ref());
-            (
-                quote! {
-                    ::liectl_runtime::control::finish_sta(
-                        sigma, #num, #dec, #e0,
-                        ::liectl_runtime::control::Twisting { a: #a, w: #w, nu: &mut self.state.twisting, integral: #integral },
-                        dt, limits,
-                    )
-                },
-                sigma.clone(),
-            )
-        }
-        Finish::Pid { ki } => {
-            let (base_term, e) = (&o[0], &o[1]);
-            let ki = constant(*ki);
-            (
-                quote!(::liectl_runtime::control::finish_pid(#base_term, #e, &mut self.state.integral, #ki, dt, limits)),
-                quote!(T::ZERO),
-            )
-        }
-    }
-}
-
-/// The end of an m-output step: `finish_fl_mimo` or `finish_sta_mimo` on the program's
-/// outputs (see [`Finish`] for their layout), and σ per output.
-fn finish_mimo(c: &ControllerIr, o: &[TokenStream], m: usize) -> (TokenStream, TokenStream) {
-    let array = |items: &[TokenStream]| quote!([#(#items),*]);
+/// The law's gains, as the runtime's `control::Gains`.
+fn gains(finish: &Finish) -> TokenStream {
     let constants = |v: &[crate::sym::Number]| {
         let items: Vec<TokenStream> = v.iter().map(|&n| constant(n)).collect();
         quote!([#(#items),*])
     };
-    let matrix = |flat: &[TokenStream]| {
-        let rows: Vec<TokenStream> = flat.chunks(m).map(array).collect();
+    let option = |v: &Option<Vec<crate::sym::Number>>| match v {
+        Some(v) => {
+            let v = constants(v);
+            quote!(::core::option::Option::Some(#v))
+        }
+        None => quote!(::core::option::Option::None),
+    };
+    match finish {
+        Finish::Fl { integral } => {
+            let integral = option(integral);
+            quote!(::liectl_runtime::control::Gains::Fl { integral: #integral })
+        }
+        Finish::Sta { a, w, integral } => {
+            let (a, w, integral) = (constants(a), constants(w), option(integral));
+            quote!(::liectl_runtime::control::Gains::Sta { a: #a, w: #w, integral: #integral })
+        }
+        Finish::Pid { ki } => {
+            let ki = constant(*ki);
+            quote!(::liectl_runtime::control::Gains::Pid { ki: #ki })
+        }
+    }
+}
+
+/// The program's outputs `o` as the runtime's `control::StepValues`, by their layout
+/// ([`Finish::outputs`]).
+fn step_values(c: &ControllerIr, o: &[TokenStream], m: usize) -> TokenStream {
+    let layout = c.finish.outputs(m);
+    let array = |items: &[TokenStream]| quote!([#(#items),*]);
+    let zeros: Vec<TokenStream> = (0..m).map(|_| quote!(T::ZERO)).collect();
+    let sigma = if layout.sigma.is_empty() { array(&zeros) } else { array(&o[layout.sigma]) };
+    let (numerator, e0) = (array(&o[layout.numerator]), array(&o[layout.e0]));
+    let decoupling = if layout.decoupling.is_empty() {
+        quote!(::liectl_runtime::control::Decoupling::Identity)
+    } else {
+        let rows: Vec<TokenStream> = o[layout.decoupling].chunks(m).map(array).collect();
         if c.inverse {
             quote!(::liectl_runtime::control::Decoupling::Inverse(&[#(#rows),*]))
         } else {
             quote!(::liectl_runtime::control::Decoupling::Matrix(&[#(#rows),*]))
         }
     };
-    let integral = |gains: Option<&Vec<crate::sym::Number>>| match gains {
-        Some(g) => {
-            let g = constants(g);
-            quote!(::core::option::Option::Some((&mut self.state.integral, #g)))
-        }
-        None => quote!(::core::option::Option::None),
-    };
-    let min_rcond = constant(c.controller.min_rcond);
-    let zeros = (0..m).map(|_| quote!(T::ZERO)).collect::<Vec<_>>();
-    match &c.finish {
-        Finish::Fl { integral: gains } => {
-            let (num, dec, e0) = (array(&o[..m]), matrix(&o[m..m + m * m]), array(&o[m + m * m..]));
-            let integral = integral(gains.as_ref());
-            (
-                quote! {
-                    ::liectl_runtime::control::finish_fl_mimo(#num, #dec, #e0, #integral, #min_rcond, dt, limits)
-                },
-                array(&zeros),
-            )
-        }
-        Finish::Sta { a, w, integral: gains } => {
-            let sigma = array(&o[..m]);
-            let (num, dec, e0) = (array(&o[m..2 * m]), matrix(&o[2 * m..2 * m + m * m]), array(&o[2 * m + m * m..]));
-            let (a, w) = (constants(a), constants(w));
-            let integral = integral(gains.as_ref());
-            (
-                quote! {
-                    ::liectl_runtime::control::finish_sta_mimo(
-                        sigma, #num, #dec, #e0,
-                        ::liectl_runtime::control::TwistingAll { a: #a, w: #w, nu: &mut self.state.twisting, integral: #integral },
-                        #min_rcond, dt, limits,
-                    )
-                },
-                sigma,
-            )
-        }
-        Finish::Pid { .. } => unreachable!("synthesis refuses `pid` with several outputs"),
+    quote! {
+        ::liectl_runtime::control::StepValues { sigma: #sigma, numerator: #numerator, decoupling: #decoupling, e0: #e0 }
     }
 }
 
