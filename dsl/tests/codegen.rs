@@ -13,7 +13,7 @@ fn paper_model_code() {
     let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
     for (float, name) in [(Float::F64, "flexible_joint_f64"), (Float::F32, "flexible_joint_f32")] {
         let code = emit::file(&compiled, &file.name, Some(float)).expect("the generated code is valid Rust");
-        assert!(code.contains("pub struct Ism<T>") && code.contains("pub fn dynamics<T"));
+        assert!(code.contains("pub type Ism<T>") && code.contains("pub fn dynamics<T"));
         insta::assert_snapshot!(name, code);
     }
 }

@@ -195,8 +195,8 @@ mod tests {
         let a = [[2.0, -0.5], [0.25, 1.5]];
         let b = crate::decoupling::invert(&a).unwrap();
         let n = [3.0, -4.0];
-        let (solved, solved_inverse) = solve_and_saturate(n, Decoupling::Matrix(&a), 1e-9, limits);
-        let (given, given_inverse) = solve_and_saturate(n, Decoupling::Inverse(&b.inverse), 1e-9, limits);
+        let (solved, solved_inverse) = solve_and_saturate(n, Decoupling::Matrix(a), 1e-9, limits);
+        let (given, given_inverse) = solve_and_saturate(n, Decoupling::Inverse(b.inverse), 1e-9, limits);
         assert_eq!(given_inverse, b.inverse);
         assert_eq!(solved_inverse, b.inverse);
         for j in 0..2 {
@@ -204,16 +204,16 @@ mod tests {
         }
         assert!((given.rcond / solved.rcond - 1.0).abs() < 1e-15 && given.status == Status::empty());
         // A singular or non-finite inverse, or one too ill-conditioned: the safe outputs.
-        let (out, _) = solve_and_saturate(n, Decoupling::Inverse(&[[1.0, 2.0], [2.0, 4.0]]), 1e-9, limits);
+        let (out, _) = solve_and_saturate(n, Decoupling::Inverse([[1.0, 2.0], [2.0, 4.0]]), 1e-9, limits);
         assert_eq!((out.value, out.status), ([0.0; 2], Status::SINGULAR));
-        let (out, _) = solve_and_saturate(n, Decoupling::Inverse(&[[f64::NAN, 0.0], [0.0, 1.0]]), 1e-9, limits);
+        let (out, _) = solve_and_saturate(n, Decoupling::Inverse([[f64::NAN, 0.0], [0.0, 1.0]]), 1e-9, limits);
         assert_eq!((out.value, out.status), ([0.0; 2], Status::NON_FINITE));
-        let (out, _) = solve_and_saturate(n, Decoupling::Inverse(&[[f64::INFINITY, 0.0], [0.0, 1.0]]), 1e-9, limits);
+        let (out, _) = solve_and_saturate(n, Decoupling::Inverse([[f64::INFINITY, 0.0], [0.0, 1.0]]), 1e-9, limits);
         assert_eq!((out.value, out.status), ([0.0; 2], Status::SINGULAR));
         let (out, _) =
-            solve_and_saturate([f64::NAN, 0.0], Decoupling::Inverse(&[[f64::INFINITY, 0.0], [0.0, 1.0]]), 1e-9, limits);
+            solve_and_saturate([f64::NAN, 0.0], Decoupling::Inverse([[f64::INFINITY, 0.0], [0.0, 1.0]]), 1e-9, limits);
         assert_eq!(out.status, Status::NON_FINITE);
-        let (out, _) = solve_and_saturate(n, Decoupling::Inverse(&[[1.0, 1.0], [1.0, 1.0 + 1e-12]]), 1e-9, limits);
+        let (out, _) = solve_and_saturate(n, Decoupling::Inverse([[1.0, 1.0], [1.0, 1.0 + 1e-12]]), 1e-9, limits);
         assert_eq!(out.status, Status::SINGULAR);
         assert!(out.rcond > 0.0 && out.rcond < 1e-9);
     }
@@ -393,13 +393,13 @@ pub fn fault_all<T: Real, const M: usize>(limits: [Limits<T>; M], flag: Status) 
 
 /// The decoupling matrix as a MIMO step computed it.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Decoupling<'a, T, const M: usize> {
+pub enum Decoupling<T, const M: usize> {
     /// A(x), `[i][j]` = L_uj L_f^(r_i - 1) y_i: solved at every step.
-    Matrix(&'a [[T; M]; M]),
+    Matrix([[T; M]; M]),
     /// A(x)^-1, `[j][i]` = d u_j / d v_i, where the compiler found it in closed form
     /// (`liectl_dsl::inverse`): u = A^-1 n with no solve, the condition estimated from
     /// A^-1 itself.
-    Inverse(&'a [[T; M]; M]),
+    Inverse([[T; M]; M]),
     /// None: u = n (PID).
     Identity,
 }
@@ -411,13 +411,13 @@ pub enum Decoupling<'a, T, const M: usize> {
 #[inline]
 fn solve_and_saturate<T: Real, const M: usize>(
     numerator: [T; M],
-    decoupling: Decoupling<'_, T, M>,
+    decoupling: Decoupling<T, M>,
     min_rcond: T,
     limits: [Limits<T>; M],
 ) -> (Outputs<T, M>, [[T; M]; M]) {
     let none = [[T::ZERO; M]; M];
     let identity: [[T; M]; M] = core::array::from_fn(|i| core::array::from_fn(|j| T::from_f64(f64::from(i == j))));
-    let entries = match decoupling {
+    let entries = match &decoupling {
         Decoupling::Matrix(entries) | Decoupling::Inverse(entries) => entries,
         Decoupling::Identity => &identity,
     };
@@ -430,9 +430,9 @@ fn solve_and_saturate<T: Real, const M: usize>(
         return (fault_all(limits, if unbounded { Status::SINGULAR } else { Status::NON_FINITE }), none);
     }
     let inverse = match decoupling {
-        Decoupling::Matrix(a) => crate::decoupling::invert(a),
+        Decoupling::Matrix(a) => crate::decoupling::invert(&a),
         Decoupling::Inverse(b) => {
-            crate::decoupling::condition(b).map(|rcond| crate::decoupling::Inverse { inverse: *b, rcond })
+            crate::decoupling::condition(&b).map(|rcond| crate::decoupling::Inverse { inverse: b, rcond })
         }
         Decoupling::Identity => Some(crate::decoupling::Inverse { inverse: identity, rcond: T::ONE }),
     };
@@ -496,7 +496,7 @@ fn scaled_columns<T: Real, const M: usize>(inverse: &[[T; M]; M], c: &[T; M]) ->
 #[inline]
 fn finish_fl_mimo<T: Real, const M: usize>(
     numerator: [T; M],
-    decoupling: Decoupling<'_, T, M>,
+    decoupling: Decoupling<T, M>,
     e0: [T; M],
     integral: Option<(&mut [T; M], [T; M])>,
     min_rcond: T,
@@ -533,7 +533,7 @@ struct TwistingAll<'a, T, const M: usize> {
 fn finish_sta_mimo<T: Real, const M: usize>(
     sigma: [T; M],
     numerator: [T; M],
-    decoupling: Decoupling<'_, T, M>,
+    decoupling: Decoupling<T, M>,
     e0: [T; M],
     twisting: TwistingAll<'_, T, M>,
     min_rcond: T,
@@ -573,14 +573,14 @@ pub enum Gains<T, const M: usize> {
 /// What a step's program computed, by name (the layout of its outputs is
 /// `liectl_dsl::ir::StepOutputs`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StepValues<'a, T, const M: usize> {
+pub struct StepValues<T, const M: usize> {
     /// σ_i, the sliding variables (super-twisting; 0 for the others).
     pub sigma: [T; M],
     /// FL: v_i - L_f^(r_i) h_i. Super-twisting: the equivalent control's numerator (0 for
     /// the paper's literal law (13)). PID: -k_p e - k_d e'.
     pub numerator: [T; M],
     /// A(x) or its inverse; [`Decoupling::Identity`] for the PID.
-    pub decoupling: Decoupling<'a, T, M>,
+    pub decoupling: Decoupling<T, M>,
     /// e_0,i, the rate of the integral states (PID: e).
     pub e0: [T; M],
 }
@@ -598,7 +598,7 @@ pub struct StepValues<'a, T, const M: usize> {
 #[inline]
 pub fn finish<T: Real, const M: usize>(
     gains: &Gains<T, M>,
-    values: StepValues<'_, T, M>,
+    values: StepValues<T, M>,
     state: &mut InternalStates<T, M>,
     min_rcond: T,
     dt: T,
@@ -699,7 +699,7 @@ impl<T: Real, const M: usize> LawState<T, M> {
     pub fn finish(
         &mut self,
         gains: &Gains<T, M>,
-        values: StepValues<'_, T, M>,
+        values: StepValues<T, M>,
         min_rcond: T,
         dt: T,
         limits: [Limits<T>; M],

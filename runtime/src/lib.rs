@@ -7,7 +7,8 @@
 //! | module | what it holds |
 //! |---|---|
 //! | [`board`] | the [`Board`] trait (counters in, commands out, a tick, a safe state) and [`ControlLoop`], the one sampled loop every target runs, with its fault reactions; [`SliceLoop`], the same loop with run-time sizes |
-//! | [`control`] | the model-independent half of generated controllers: division by the decoupling term (or, MIMO, solving with the decoupling matrix), saturation, super-twisting, anti-windup, and the [`Controller`] trait |
+//! | [`control`] | the model-independent end of every step ([`control::LawState::finish`]): division by the decoupling term (or, with several outputs, solving with the decoupling matrix), saturation, super-twisting, anti-windup, and the [`Controller`] trait |
+//! | [`generated`] | [`Generated`], every generated controller's parameters, derived values, state and [`Controller`] impl, over the [`Law`] `model!` writes per `controller` block |
 //! | [`decoupling`] | the decoupling matrix A(x) inverted allocation-free: closed form up to 3x3, LU with partial pivoting beyond, and its reciprocal condition number |
 //! | [`real`] | [`Real`] (`f32`, `f64`) and [`math`], the free functions generated code calls (`math::sin(t0)`), through `libm`, except `f32` `sin`, `cos`, `sqrt`: the runtime's own single-precision ones |
 //! | [`status`] | [`Status`], the flags a step reports instead of failing (`SATURATED`, `SINGULAR`, `NON_FINITE`, ...) |
@@ -39,6 +40,7 @@ pub mod board;
 pub mod control;
 pub mod decoupling;
 pub mod estimator;
+pub mod generated;
 pub mod integrator;
 pub mod isi;
 pub mod plant;
@@ -53,6 +55,7 @@ pub use board::{
 };
 pub use control::{Controller, Limits, Telemetry};
 pub use estimator::{Estimate, ImplicitLevant, Levant, LevantConfig, LowPassConfig, LowPassDifferentiator};
+pub use generated::{Generated, Law};
 pub use integrator::{Integrator, IntegratorConfig, Rule, Saturation};
 pub use isi::Isi;
 /// Compiles a `.lie` model into a module of step functions (see `liectl_macros::model`;

@@ -253,8 +253,8 @@ impl Interpreted {
             let matrix: [[f64; M]; M] = from_fn(|i| from_fn(|j| o.get(at + i * M + j).copied().unwrap_or(0.0)));
             let decoupling = match (layout.decoupling.is_empty(), self.ir.inverse) {
                 (true, _) => Decoupling::Identity,
-                (false, true) => Decoupling::Inverse(&matrix),
-                (false, false) => Decoupling::Matrix(&matrix),
+                (false, true) => Decoupling::Inverse(matrix),
+                (false, false) => Decoupling::Matrix(matrix),
             };
             let values = StepValues {
                 sigma: take(&layout.sigma),

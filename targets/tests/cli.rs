@@ -243,7 +243,9 @@ fn emit_writes_the_generated_module() {
     let code = std::fs::read_to_string(&out).unwrap();
     assert!(code.contains("pub mod flexible_joint"));
     assert!(code.contains("pub type Float = f32;"));
-    assert!(code.contains("pub struct Ism<T>"));
+    assert!(
+        code.contains("pub type Ism<T>") && code.contains("impl<T: ::liectl_runtime::Real> ::liectl_runtime::Law<")
+    );
     // The step comments count its operations.
     assert!(code.contains("operations after CSE"));
     // A bad model is exit 1, no file.

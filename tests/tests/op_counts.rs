@@ -169,7 +169,7 @@ fn runtime_part<const M: usize>(a: &[Vec<f64>], n: &[f64], inverse: bool, states
     let n: [C; M] = std::array::from_fn(|i| C(n[i]));
     let (x, r) = (vec![C(0.1); states], vec![C(0.1); refs]);
     let limits = [Limits { lo: C(-1e6), hi: C(1e6) }; M];
-    let decoupling = if inverse { Decoupling::Inverse(&a) } else { Decoupling::Matrix(&a) };
+    let decoupling = if inverse { Decoupling::Inverse(a) } else { Decoupling::Matrix(a) };
     let (out, ops) = counted(|| {
         let checked = all_finite(&x) && all_finite(&r) && C(1e-3).is_finite();
         let values = StepValues { sigma: [C(0.0); M], numerator: n, decoupling, e0: [C(0.0); M] };

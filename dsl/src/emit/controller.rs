@@ -1,5 +1,7 @@
-//! One controller block as a type with `new`, `reset`, `step`, `status` and `telemetry`,
-//! implementing `liectl_runtime::Controller`.
+//! One controller block: its `Law` (the parameter-only work, the gains and the step's
+//! program, which `liectl_runtime::control::LawState::finish` ends) and the type
+//! `liectl_runtime::Generated` over it, which holds the rest (parameters, derived values,
+//! internal states, `liectl_runtime::Controller`) once for every block.
 
 use super::program::{self, Scope, constant};
 use super::{Mode, names};
@@ -22,7 +24,7 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     let m = model.outputs.len();
     let mimo = m > 1;
     for (i, &s) in ir.integral_symbols.iter().enumerate() {
-        scope.symbols.insert(s, quote!(self.law.internal.integral[#i]));
+        scope.symbols.insert(s, quote!(internal.integral[#i]));
     }
     // Parameter-only work is done once, in `new` and `set_params`, not at every step.
     let params: std::collections::HashSet<_> = model.fixed_symbols().into_iter().collect();
@@ -61,7 +63,6 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     }
     let body = program::statements(exprs, &c.program, &scope, &step_comments, variant);
     let derive_body = program::statements(exprs, &c.program, &scope, &derive_comments, invariant);
-    let params_methods = hoisted.params_methods(derive_body, " New parameter values (the internal states carry on).");
     let o: Vec<TokenStream> = c.program.outputs.iter().map(|&x| scope.operand(exprs, x)).collect();
     let (gains, values) = (gains(&c.finish), step_values(c, &o, m));
     let min_rcond = constant(c.controller.min_rcond);
@@ -70,76 +71,48 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
         quote!(let [#(#locals),*] = *x;)
     };
     let docs = controller_docs(compiled, c);
+    let law_ty = quote::format_ident!("{}Law", ty);
+    let law_doc = format!(" The model's half of [`{ty}`]: its parameter-only work, gains and step program.");
     quote! {
         #(#[doc = #docs])*
-        #[derive(Clone, Debug)]
-        pub struct #ty<T> {
-            params: Params<T>,
-            /// Quantities of the parameters alone, computed when they are set.
-            derived: [T; #derived_len],
-            law: ::liectl_runtime::control::LawState<T, OUTPUTS>,
-        }
+        pub type #ty<T> = ::liectl_runtime::Generated<#law_ty, T, STATES, REF_LEN, OUTPUTS>;
 
-        impl<T: ::liectl_runtime::Real> #ty<T> {
-            pub fn new(params: Params<T>) -> Self {
-                #ty { derived: Self::derive(&params), params, law: ::core::default::Default::default() }
+        #[doc = #law_doc]
+        #[derive(Clone, Copy, Debug)]
+        pub struct #law_ty;
+
+        impl<T: ::liectl_runtime::Real> ::liectl_runtime::Law<T, STATES, REF_LEN, OUTPUTS> for #law_ty {
+            type Params = Params<T>;
+            type Derived = [T; #derived_len];
+
+            fn derive(p: &Params<T>) -> [T; #derived_len] {
+                #derive_body
+                [#(#derived),*]
             }
 
-            #params_methods
-
-            pub fn reset(&mut self) {
-                self.law.reset();
+            fn limits() -> [::liectl_runtime::Limits<T>; OUTPUTS] {
+                ::core::array::from_fn(limits::<T>)
             }
 
-            /// The last step's flags.
-            pub fn status(&self) -> ::liectl_runtime::Status {
-                self.law.status
+            fn gains() -> ::liectl_runtime::control::Gains<T, OUTPUTS> {
+                #gains
             }
 
-            /// The first output's part of [`Self::telemetries`].
-            pub fn telemetry(&self) -> ::liectl_runtime::Telemetry<T> {
-                self.law.telemetry[0]
+            fn min_rcond() -> T {
+                #min_rcond
             }
 
-            /// The last step's sliding variable, integral states and unsaturated input of
-            /// each output (output i's with input i's).
-            pub fn telemetries(&self) -> [::liectl_runtime::Telemetry<T>; OUTPUTS] {
-                self.law.telemetry
-            }
-
-            /// The last step's reciprocal condition number of the decoupling matrix A(x) in
-            /// the 1-norm (0 with one output, where nothing is inverted, and after a fault).
-            pub fn rcond(&self) -> T {
-                self.law.rcond
-            }
-
-            /// One control sample (see the type's documentation for the law).
-            pub fn step(&mut self, x: &[T; STATES], reference: &[T; REF_LEN], dt: T) -> [T; INPUTS] {
-                let limits: [::liectl_runtime::Limits<T>; OUTPUTS] = ::core::array::from_fn(limits::<T>);
-                let faults = ::liectl_runtime::control::input_faults(x, reference, dt);
-                if !faults.is_empty() {
-                    return self.law.fault(limits, faults);
-                }
-                let p = &self.params;
-                let [#(#derived),*] = self.derived;
+            fn values(
+                p: &Params<T>,
+                derived: &[T; #derived_len],
+                x: &[T; STATES],
+                reference: &[T; REF_LEN],
+                internal: &::liectl_runtime::control::InternalStates<T, OUTPUTS>,
+            ) -> ::liectl_runtime::control::StepValues<T, OUTPUTS> {
+                let [#(#derived),*] = *derived;
                 #state_bind
                 #body
-                self.law.finish(&#gains, #values, #min_rcond, dt, limits)
-            }
-        }
-
-        impl<T: ::liectl_runtime::Real> ::liectl_runtime::Controller<T, STATES, INPUTS, REF_LEN> for #ty<T> {
-            fn reset(&mut self) {
-                #ty::reset(self)
-            }
-            fn step(&mut self, x: &[T; STATES], reference: &[T; REF_LEN], dt: T) -> [T; INPUTS] {
-                #ty::step(self, x, reference, dt)
-            }
-            fn status(&self) -> ::liectl_runtime::Status {
-                self.law.status
-            }
-            fn telemetry(&self) -> ::liectl_runtime::Telemetry<T> {
-                self.law.telemetry[0]
+                #values
             }
         }
     }
@@ -187,9 +160,9 @@ fn step_values(c: &ControllerIr, o: &[TokenStream], m: usize) -> TokenStream {
     } else {
         let rows: Vec<TokenStream> = o[layout.decoupling].chunks(m).map(array).collect();
         if c.inverse {
-            quote!(::liectl_runtime::control::Decoupling::Inverse(&[#(#rows),*]))
+            quote!(::liectl_runtime::control::Decoupling::Inverse([#(#rows),*]))
         } else {
-            quote!(::liectl_runtime::control::Decoupling::Matrix(&[#(#rows),*]))
+            quote!(::liectl_runtime::control::Decoupling::Matrix([#(#rows),*]))
         }
     };
     quote! {

@@ -141,120 +141,10 @@ pub fn run(
     let counter_subdevice = find(ffi::SubdeviceKind::Counter, rig.device_key)?;
     let output_subdevice = find(ffi::SubdeviceKind::AnalogOutput, rig.device_key)?;
 
-    // The counters: one per scenario encoder, on the rig's channel.
-    let counter_channels = device.channels(counter_subdevice).unwrap_or(0);
-    let counter_max = device.maxdata(counter_subdevice, 0);
+    let Counters { channels, counters, maxdata: counter_max } =
+        wire_counters(&device, counter_subdevice, rig, model, sensors, scenario)?;
+    let (outputs, limits) = wire_outputs(&comedi, &device, output_subdevice, rig, scenario)?;
     let counter_bits = 32 - counter_max.leading_zeros();
-    if counter_max == 0 || counter_max.checked_add(1).is_some_and(|m| !m.is_power_of_two()) {
-        return Err(RunError::Message(format!(
-            "the counters of `{board}` have maxdata {counter_max:#x}, not 2^bits - 1: not an up/down counter liectl can unwrap"
-        )));
-    }
-    let mut channels = Vec::new();
-    let mut counters = Vec::new();
-    for sensor in sensors {
-        let state_name = &model.states[sensor.state].name;
-        let wired = rig.encoders.iter().find(|e| e.state == sensor.state).ok_or_else(|| {
-            RunError::Files(rig.error(
-                rig.device_key,
-                format!(
-                    "the scenario reads `{state_name}` by an encoder, but the rig has no `[encoders.{state_name}]`"
-                ),
-                "in this rig",
-            ))
-        })?;
-        if wired.channel >= counter_channels {
-            return Err(RunError::Files(rig.error(
-                wired.channel_key,
-                format!(
-                    "`encoders.{state_name}.channel` is {}: the card has counters 0..{counter_channels}",
-                    wired.channel
-                ),
-                "no such counter",
-            )));
-        }
-        if wired.counts_per_rev != sensor.config.counts_per_rev {
-            eprintln!(
-                "note: the scenario simulates {} counts per revolution for `{state_name}`; the rig counts {}",
-                sensor.config.counts_per_rev, wired.counts_per_rev
-            );
-        }
-        let half = (1u32 << (counter_bits - 1)) - 1;
-        let max_jump_counts = wired.max_jump_counts.unwrap_or(wired.counts_per_rev / 4).clamp(1, half);
-        let config = EncoderConfig { counts_per_rev: wired.counts_per_rev, counter_bits, max_jump_counts };
-        let home_count = Encoder::new(config).map_or(0, |e| e.angle_to_counts(scenario.initial[sensor.state]));
-        channels.push(EncoderChannel {
-            config,
-            state: sensor.state,
-            velocity: sensor.velocity,
-            estimator: sensor.estimator,
-            home_count,
-        });
-        counters.push(Counter { channel: wired.channel, sign: wired.sign });
-    }
-    for unused in rig.encoders.iter().filter(|e| !sensors.iter().any(|s| s.state == e.state)) {
-        eprintln!("note: the scenario does not measure `{}`; its counter is not read", unused.name);
-    }
-
-    // The outputs: range 0 of each channel, the driver's zero, the limits.
-    let output_channels = device.channels(output_subdevice).unwrap_or(0);
-    let mut outputs = Vec::new();
-    let mut limits = Vec::new();
-    for (i, wired) in rig.outputs.iter().enumerate() {
-        if wired.channel >= output_channels {
-            return Err(RunError::Files(rig.error(
-                wired.channel_key,
-                format!(
-                    "`outputs.{}.channel` is {}: the card has analog outputs 0..{output_channels}",
-                    wired.name, wired.channel
-                ),
-                "no such output",
-            )));
-        }
-        let maxdata = device.maxdata(output_subdevice, wired.channel);
-        let range =
-            device.range(output_subdevice, wired.channel, 0).filter(|r| r.unit == ffi::UNIT_VOLT && r.min < r.max);
-        let Some(range) = range else {
-            return Err(RunError::Message(format!(
-                "analog output {} of `{board}` has no range in volts",
-                wired.channel
-            )));
-        };
-        // `s626_ao_insn_write`: `dacdata -= (0x1fff)`, so code 8191 is 0 V on the s626.
-        let driver_zero = if driver == "s626" { 0x1fff } else { comedi.from_phys(0.0, &range, maxdata) };
-        let zero_code = wired.zero_code.unwrap_or(driver_zero);
-        // The zero must be 0 V to within a code: comedi_to_phys of the library's linear map.
-        let lsb = (range.max - range.min) / f64::from(maxdata.max(1));
-        let volts =
-            if zero_code == 0 || zero_code >= maxdata { f64::NAN } else { comedi.to_phys(zero_code, &range, maxdata) };
-        if !(volts.abs() <= lsb) {
-            let key = wired.zero_code_key.unwrap_or(wired.key);
-            return Err(RunError::Files(rig.error(
-                key,
-                format!(
-                    "the zero code of `{}`, {zero_code}, is not 0 V on the card (range [{}, {}] V, maxdata {maxdata})",
-                    wired.name, range.min, range.max
-                ),
-                "not within a code of 0 V",
-            )));
-        }
-        // What the DAC can reach, in the input's unit, and the tighter of the limits.
-        let (a, b) = (range.min * wired.gain, range.max * wired.gain);
-        let (mut lo, mut hi) = (a.min(b), a.max(b));
-        for (l, h) in [wired.limits, scenario.actuators.get(i).and_then(|a| a.limits)].into_iter().flatten() {
-            lo = lo.max(l);
-            hi = hi.min(h);
-        }
-        if lo >= hi {
-            return Err(RunError::Files(rig.error(
-                wired.key,
-                format!("the limits of `{}` leave nothing: [{lo}, {hi}]", wired.name),
-                "the rig's limits, the scenario's and the DAC's range times the gain",
-            )));
-        }
-        limits.push(Limits { lo, hi });
-        outputs.push(Output { channel: wired.channel, range, maxdata, zero_code, gain: wired.gain });
-    }
 
     let rows = scenario.samples + 1;
     let dt = scenario.sample_time;
@@ -379,6 +269,155 @@ fn realtime_setup(priority: i32) {
             ffi::describe_errno(e)
         ),
     }
+}
+
+/// The counters: one per scenario encoder, on the rig's channel, as the loop's encoder
+/// channels (homed at the scenario's initial state).
+fn wire_counters(
+    device: &ffi::Device<'_>,
+    counter_subdevice: u32,
+    rig: &Rig,
+    model: &liectl_dsl::model::Model,
+    sensors: &[sim::scenario::EncoderSensor],
+    scenario: &sim::Scenario,
+) -> Result<Counters, RunError> {
+    let board = device.board_name();
+    // The counters: one per scenario encoder, on the rig's channel.
+    let counter_channels = device.channels(counter_subdevice).unwrap_or(0);
+    let counter_max = device.maxdata(counter_subdevice, 0);
+    let counter_bits = 32 - counter_max.leading_zeros();
+    if counter_max == 0 || counter_max.checked_add(1).is_some_and(|m| !m.is_power_of_two()) {
+        return Err(RunError::Message(format!(
+            "the counters of `{board}` have maxdata {counter_max:#x}, not 2^bits - 1: not an up/down counter liectl can unwrap"
+        )));
+    }
+    let mut channels = Vec::new();
+    let mut counters = Vec::new();
+    for sensor in sensors {
+        let state_name = &model.states[sensor.state].name;
+        let wired = rig.encoders.iter().find(|e| e.state == sensor.state).ok_or_else(|| {
+            RunError::Files(rig.error(
+                rig.device_key,
+                format!(
+                    "the scenario reads `{state_name}` by an encoder, but the rig has no `[encoders.{state_name}]`"
+                ),
+                "in this rig",
+            ))
+        })?;
+        if wired.channel >= counter_channels {
+            return Err(RunError::Files(rig.error(
+                wired.channel_key,
+                format!(
+                    "`encoders.{state_name}.channel` is {}: the card has counters 0..{counter_channels}",
+                    wired.channel
+                ),
+                "no such counter",
+            )));
+        }
+        if wired.counts_per_rev != sensor.config.counts_per_rev {
+            eprintln!(
+                "note: the scenario simulates {} counts per revolution for `{state_name}`; the rig counts {}",
+                sensor.config.counts_per_rev, wired.counts_per_rev
+            );
+        }
+        let half = (1u32 << (counter_bits - 1)) - 1;
+        let max_jump_counts = wired.max_jump_counts.unwrap_or(wired.counts_per_rev / 4).clamp(1, half);
+        let config = EncoderConfig { counts_per_rev: wired.counts_per_rev, counter_bits, max_jump_counts };
+        let home_count = Encoder::new(config).map_or(0, |e| e.angle_to_counts(scenario.initial[sensor.state]));
+        channels.push(EncoderChannel {
+            config,
+            state: sensor.state,
+            velocity: sensor.velocity,
+            estimator: sensor.estimator,
+            home_count,
+        });
+        counters.push(Counter { channel: wired.channel, sign: wired.sign });
+    }
+    for unused in rig.encoders.iter().filter(|e| !sensors.iter().any(|s| s.state == e.state)) {
+        eprintln!("note: the scenario does not measure `{}`; its counter is not read", unused.name);
+    }
+    Ok(Counters { channels, counters, maxdata: counter_max })
+}
+
+/// What [`wire_counters`] found: the loop's encoder channels, the card's counters for
+/// them, and the counters' maxdata (2^bits - 1).
+struct Counters {
+    channels: Vec<EncoderChannel<f64>>,
+    counters: Vec<Counter>,
+    maxdata: u32,
+}
+
+/// The analog outputs: range 0 of each rig output's channel, the driver's zero code
+/// (checked to be 0 V), and each input's limits (the rig's, the scenario's and what the
+/// DAC reaches, the tightest).
+fn wire_outputs(
+    comedi: &ffi::Comedi,
+    device: &ffi::Device<'_>,
+    output_subdevice: u32,
+    rig: &Rig,
+    scenario: &sim::Scenario,
+) -> Result<(Vec<Output>, Vec<Limits<f64>>), RunError> {
+    let (driver, board) = (device.driver_name(), device.board_name());
+    // The outputs: range 0 of each channel, the driver's zero, the limits.
+    let output_channels = device.channels(output_subdevice).unwrap_or(0);
+    let mut outputs = Vec::new();
+    let mut limits = Vec::new();
+    for (i, wired) in rig.outputs.iter().enumerate() {
+        if wired.channel >= output_channels {
+            return Err(RunError::Files(rig.error(
+                wired.channel_key,
+                format!(
+                    "`outputs.{}.channel` is {}: the card has analog outputs 0..{output_channels}",
+                    wired.name, wired.channel
+                ),
+                "no such output",
+            )));
+        }
+        let maxdata = device.maxdata(output_subdevice, wired.channel);
+        let range =
+            device.range(output_subdevice, wired.channel, 0).filter(|r| r.unit == ffi::UNIT_VOLT && r.min < r.max);
+        let Some(range) = range else {
+            return Err(RunError::Message(format!(
+                "analog output {} of `{board}` has no range in volts",
+                wired.channel
+            )));
+        };
+        // `s626_ao_insn_write`: `dacdata -= (0x1fff)`, so code 8191 is 0 V on the s626.
+        let driver_zero = if driver == "s626" { 0x1fff } else { comedi.from_phys(0.0, &range, maxdata) };
+        let zero_code = wired.zero_code.unwrap_or(driver_zero);
+        // The zero must be 0 V to within a code: comedi_to_phys of the library's linear map.
+        let lsb = (range.max - range.min) / f64::from(maxdata.max(1));
+        let volts =
+            if zero_code == 0 || zero_code >= maxdata { f64::NAN } else { comedi.to_phys(zero_code, &range, maxdata) };
+        if !(volts.abs() <= lsb) {
+            let key = wired.zero_code_key.unwrap_or(wired.key);
+            return Err(RunError::Files(rig.error(
+                key,
+                format!(
+                    "the zero code of `{}`, {zero_code}, is not 0 V on the card (range [{}, {}] V, maxdata {maxdata})",
+                    wired.name, range.min, range.max
+                ),
+                "not within a code of 0 V",
+            )));
+        }
+        // What the DAC can reach, in the input's unit, and the tighter of the limits.
+        let (a, b) = (range.min * wired.gain, range.max * wired.gain);
+        let (mut lo, mut hi) = (a.min(b), a.max(b));
+        for (l, h) in [wired.limits, scenario.actuators.get(i).and_then(|a| a.limits)].into_iter().flatten() {
+            lo = lo.max(l);
+            hi = hi.min(h);
+        }
+        if lo >= hi {
+            return Err(RunError::Files(rig.error(
+                wired.key,
+                format!("the limits of `{}` leave nothing: [{lo}, {hi}]", wired.name),
+                "the rig's limits, the scenario's and the DAC's range times the gain",
+            )));
+        }
+        limits.push(Limits { lo, hi });
+        outputs.push(Output { channel: wired.channel, range, maxdata, zero_code, gain: wired.gain });
+    }
+    Ok((outputs, limits))
 }
 
 /// The summary as `liectl run` prints it.
