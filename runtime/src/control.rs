@@ -408,7 +408,7 @@ pub enum Decoupling<T, const M: usize> {
 /// integral states' anti-windup). A non-finite numerator or matrix is `NON_FINITE`; a
 /// matrix that cannot be inverted (an inverse that is singular), or whose reciprocal
 /// condition number is below `min_rcond`, is `SINGULAR`: every input at its safe output.
-#[inline]
+#[inline(always)]
 fn solve_and_saturate<T: Real, const M: usize>(
     numerator: [T; M],
     decoupling: Decoupling<T, M>,
@@ -493,7 +493,7 @@ fn scaled_columns<T: Real, const M: usize>(inverse: &[[T; M]; M], c: &[T; M]) ->
 /// `numerator[i]` = v_i - L_f^(r_i) h_i and A(x) or its inverse (`decoupling`). With integrals (IFL),
 /// `integral` is (∫e, c_0 per output): ∫e_i moves by e_0i dt, unless that winds up a
 /// saturated input.
-#[inline]
+#[inline(always)]
 fn finish_fl_mimo<T: Real, const M: usize>(
     numerator: [T; M],
     decoupling: Decoupling<T, M>,
@@ -529,7 +529,7 @@ struct TwistingAll<'a, T, const M: usize> {
 /// anti-windup.
 // The twisting gains and states are one argument; the rest are the law's own inputs.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn finish_sta_mimo<T: Real, const M: usize>(
     sigma: [T; M],
     numerator: [T; M],
@@ -595,7 +595,7 @@ pub struct StepValues<T, const M: usize> {
 ///
 /// With one output and A(x) itself (not its inverse), A is the scalar L_g L_f^(r-1) h and
 /// u a division: no solve, no condition number (0).
-#[inline]
+#[inline(always)]
 pub fn finish<T: Real, const M: usize>(
     gains: &Gains<T, M>,
     values: StepValues<T, M>,
@@ -695,7 +695,7 @@ impl<T: Real, const M: usize> LawState<T, M> {
     }
 
     /// The end of the step ([`finish`]), recorded.
-    #[inline]
+    #[inline(always)]
     pub fn finish(
         &mut self,
         gains: &Gains<T, M>,

@@ -108,7 +108,7 @@ where
 
     /// One control sample (see the law's documentation): `x` the measured state,
     /// `reference` y*, y*', ..., y*^(r_i) of each output in turn, `dt` the sample time, s.
-    #[inline]
+    #[inline(always)]
     pub fn step(&mut self, x: &[T; STATES], reference: &[T; REF_LEN], dt: T) -> [T; M] {
         let limits = L::limits();
         let faults = input_faults(x, reference, dt);
