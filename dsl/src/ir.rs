@@ -138,6 +138,21 @@ impl Finish {
         let e0 = decoupling.end..decoupling.end + m;
         StepOutputs { sigma: 0..sigma, numerator, decoupling, e0 }
     }
+
+    /// What a step's program computes (with several outputs where `mimo`), for its comment.
+    pub fn computes(&self, mimo: bool) -> &'static str {
+        match (self, mimo) {
+            (Finish::Fl { integral: None }, false) => "v - L_f^r h and L_g L_f^(r-1) h",
+            (Finish::Fl { .. }, false) => "v - L_f^r h, L_g L_f^(r-1) h and e_0",
+            (Finish::Sta { .. }, false) => "the sliding variable, the equivalent control, L_g L_f^(r-1) h and e_0",
+            (Finish::Fl { integral: None }, true) => "v_i - L_f^(r_i) h_i and the decoupling matrix A(x)",
+            (Finish::Fl { .. }, true) => "v_i - L_f^(r_i) h_i, the decoupling matrix A(x) and e_0 of each output",
+            (Finish::Sta { .. }, true) => {
+                "the sliding variables, the equivalent controls, the decoupling matrix A(x) and e_0 of each output"
+            }
+            (Finish::Pid { .. }, _) => "-k_p e - k_d e' and e",
+        }
+    }
 }
 
 /// Lowers a synthesized model to programs.

@@ -386,7 +386,7 @@ pub struct Outputs<T, const M: usize> {
 }
 
 /// Every input at its safe output, with `flag` set.
-pub fn fault_all<T: Real, const M: usize>(limits: [Limits<T>; M], flag: Status) -> Outputs<T, M> {
+fn fault_all<T: Real, const M: usize>(limits: [Limits<T>; M], flag: Status) -> Outputs<T, M> {
     let safe = limits.map(Limits::safe);
     Outputs { value: safe, unsaturated: safe, status: flag, rcond: T::ZERO }
 }

@@ -351,20 +351,14 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>, ex
         .map(|c| {
             use liectl_dsl::synth::Law;
             // One polynomial, or one per output: `y1: s^4 + ...; y2: ...`.
-            let polynomials = |polys: &[liectl_dsl::synth::poly::Poly]| {
+            let polynomial = c.law.polynomials().map(|polys| {
                 if polys.len() == 1 {
                     return polys[0].display();
                 }
                 let outputs = model.outputs.iter();
                 outputs.zip(polys).map(|(o, p)| format!("{}: {}", o.name, p.display())).collect::<Vec<_>>().join("; ")
-            };
-            let (kind, polynomial) = match &c.law {
-                Law::Fl { integral, poly } => (if *integral { "fl (integral)" } else { "fl" }, Some(polynomials(poly))),
-                Law::Sta { integral, surface, .. } => {
-                    (if *integral { "sta (integral)" } else { "sta" }, Some(polynomials(surface)))
-                }
-                Law::Pid { .. } => ("pid", None),
-            };
+            });
+            let kind = c.law.kind_name();
             let names: Vec<&str> = model.outputs.iter().map(|o| o.name.as_str()).collect();
             let mut gains: Vec<(String, f64)> = c.law.gains(&names).into_iter().map(|(n, v)| (n, v.to_f64())).collect();
             if let Law::Sta { equivalent, .. } = &c.law {

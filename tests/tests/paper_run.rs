@@ -6,7 +6,8 @@
 
 use liectl_dsl::source::SourceFile;
 use liectl_runtime::Dynamics;
-use liectl_targets::interpret::{Generated, GeneratedPlant, Interpreted};
+use liectl_targets::interpret::Interpreted;
+use liectl_targets::sim::native::{GeneratedController, GeneratedPlant};
 use liectl_targets::sim::{NativeRun, SimController, Simulation, Trace};
 use liectl_tests::{flexible_joint as fj, flexible_joint_pendulum as pendulum};
 use std::path::Path;
@@ -30,11 +31,11 @@ fn setup_scenario(name: &str) -> (liectl_dsl::Compiled, Simulation) {
 fn generated(name: &str) -> Box<dyn SimController> {
     let p = fj::Params::<f64>::default();
     match name {
-        "fl" => Box::new(Generated::<_, 4, 1, 5>::new(name, fj::Fl::new(p))),
-        "ifl" => Box::new(Generated::<_, 4, 1, 5>::new(name, fj::Ifl::new(p))),
-        "sm" => Box::new(Generated::<_, 4, 1, 5>::new(name, fj::Sm::new(p))),
-        "ism" => Box::new(Generated::<_, 4, 1, 5>::new(name, fj::Ism::new(p))),
-        "pid" => Box::new(Generated::<_, 4, 1, 5>::new(name, fj::Pid::new(p))),
+        "fl" => Box::new(GeneratedController::<_, 4, 1, 5>::new(name, fj::Fl::new(p))),
+        "ifl" => Box::new(GeneratedController::<_, 4, 1, 5>::new(name, fj::Ifl::new(p))),
+        "sm" => Box::new(GeneratedController::<_, 4, 1, 5>::new(name, fj::Sm::new(p))),
+        "ism" => Box::new(GeneratedController::<_, 4, 1, 5>::new(name, fj::Ism::new(p))),
+        "pid" => Box::new(GeneratedController::<_, 4, 1, 5>::new(name, fj::Pid::new(p))),
         _ => unreachable!(),
     }
 }

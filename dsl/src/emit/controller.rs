@@ -7,7 +7,6 @@ use super::program::{self, Scope, constant};
 use super::{Mode, names};
 use crate::Compiled;
 use crate::ir::{ControllerIr, Finish};
-use crate::synth::Law;
 use proc_macro2::TokenStream;
 use quote::quote;
 use std::collections::HashMap;
@@ -173,7 +172,7 @@ fn step_values(c: &ControllerIr, o: &[TokenStream], m: usize) -> TokenStream {
 /// What a step's program computes, for its comment; with `inverse`, the decoupling block
 /// is A(x)^-1.
 fn what_it_computes(finish: &Finish, mimo: bool, inverse: bool) -> String {
-    let what = what_a_program_computes(finish, mimo);
+    let what = finish.computes(mimo);
     if inverse {
         what.replace("the decoupling matrix A(x)", "the inverse decoupling matrix A(x)^-1")
     } else {
@@ -181,119 +180,11 @@ fn what_it_computes(finish: &Finish, mimo: bool, inverse: bool) -> String {
     }
 }
 
-fn what_a_program_computes(finish: &Finish, mimo: bool) -> &'static str {
-    match (finish, mimo) {
-        (Finish::Fl { integral: None }, false) => "v - L_f^r h and L_g L_f^(r-1) h",
-        (Finish::Fl { .. }, false) => "v - L_f^r h, L_g L_f^(r-1) h and e_0",
-        (Finish::Sta { .. }, false) => "the sliding variable, the equivalent control, L_g L_f^(r-1) h and e_0",
-        (Finish::Fl { integral: None }, true) => "v_i - L_f^(r_i) h_i and the decoupling matrix A(x)",
-        (Finish::Fl { .. }, true) => "v_i - L_f^(r_i) h_i, the decoupling matrix A(x) and e_0 of each output",
-        (Finish::Sta { .. }, true) => {
-            "the sliding variables, the equivalent controls, the decoupling matrix A(x) and e_0 of each output"
-        }
-        (Finish::Pid { .. }, _) => "-k_p e - k_d e' and e",
-    }
-}
-
 /// The doc lines of a controller type: its block, its law, its gains.
 fn controller_docs(compiled: &Compiled, c: &ControllerIr) -> Vec<String> {
-    let outputs = &compiled.analyzed.analysis.outputs;
-    let mimo = outputs.len() > 1;
-    let r = outputs[0].relative_degree;
-    let mut lines =
-        vec![format!(" `{}`", c.controller.source.split_whitespace().collect::<Vec<_>>().join(" ")), String::new()];
-    // The polynomials, one per output: ` with the gains of p(s) = ...` or, MIMO,
-    // ` p_y1(s) = ...`.
-    let polys = |what: &str, polys: &[crate::synth::poly::Poly]| -> Vec<String> {
-        if !mimo {
-            return vec![format!(" with the {what} p(s) = {}.", polys[0].display())];
-        }
-        outputs.iter().zip(polys).map(|(o, p)| format!(" p_{}(s) = {}", o.name, p.display())).collect()
-    };
-    let law = match &c.controller.law {
-        Law::Fl { integral, poly } if mimo => {
-            let mut v = vec![
-                " u = A(x)^-1 (v - b(x)),  A[i][j] = L_uj L_f^(r_i - 1) y_i,  b_i = L_f^(r_i) y_i,".to_string(),
-                if *integral {
-                    " v_i = y_i*^(r_i) - k_i ∫e_i - sum_k k_k e_i^(k),  e_i^(k) = L_f^k y_i - y_i*^(k), with".into()
-                } else {
-                    " v_i = y_i*^(r_i) - sum_k k_k e_i^(k),  e_i^(k) = L_f^k y_i - y_i*^(k), with the gains of".into()
-                },
-            ];
-            v.extend(polys("gains of", poly));
-            v
-        }
-        Law::Fl { integral: false, poly } => {
-            let mut v = vec![format!(
-                " u = (v - L_f^{r} h) / (L_g L_f^{} h),  v = y*^({r}) - sum_k k_k e_k,  e_k = L_f^k h - y*^(k)",
-                r - 1
-            )];
-            v.extend(polys("gains of", poly));
-            v
-        }
-        Law::Fl { integral: true, poly } => {
-            let mut v =
-                vec![format!(" u = (v - L_f^{r} h) / (L_g L_f^{} h),  v = y*^({r}) - k_i ∫e_0 - sum_k k_k e_k", r - 1)];
-            v.extend(polys("gains of", poly));
-            v
-        }
-        Law::Sta { integral, surface, equivalent, .. } => {
-            let q = if *integral { "∫e_0" } else { "e_0" };
-            let mut v = if mimo {
-                let mut v = vec![format!(" σ_i = p_i(d/dt) {q} of each output, with")];
-                v.extend(polys("", surface));
-                v.push(" u = A(x)^-1 (u_eq,i - a_i sqrt|σ_i| sign σ_i + ν_i)_i,  ν_i' = -W_i sign σ_i".to_string());
-                v
-            } else {
-                vec![
-                    format!(" σ = p(d/dt) {q} with p(s) = {};", surface[0].display()),
-                    format!(" u = (u_eq - a sqrt|σ| sign σ + ν) / (L_g L_f^{} h),  ν' = -W sign σ", r - 1),
-                ]
-            };
-            v.push(if *equivalent {
-                " where u_eq cancels L_f^r h, y*^(r) and the surface's own terms (`equivalent = true`).".into()
-            } else {
-                " with u_eq = 0: the paper's law (13), which leaves the equivalent control to the twisting term.".into()
-            });
-            v
-        }
-        Law::Pid { on_name, .. } => {
-            vec![format!(" u = -k_p e - k_i ∫e - k_d e',  e = {on_name} - y*  (the first output's reference)")]
-        }
-    };
-    lines.extend(law);
-    lines.push(String::new());
-    lines.push(format!(" Gains: {}.", super::gains_text(&c.gains)));
-    let (states, integral) = match &c.controller.law {
-        Law::Fl { integral, .. } => (if *integral { "the state ∫e_0 stops" } else { "" }, *integral),
-        Law::Sta { integral, .. } => (if *integral { "the states ν and ∫e_0 stop" } else { "the state ν stops" }, true),
-        Law::Pid { .. } => ("the state ∫e stops", true),
-    };
-    lines.push(if integral {
-        format!(" Declared input limits saturate u; {states} winding up while u is saturated.")
-    } else {
-        " Declared input limits saturate u.".into()
-    });
-    let bad_dt = "a `dt` outside (0, 1000 s]";
-    match (&c.controller.law, mimo) {
-        (Law::Pid { .. }, _) => lines.push(format!(
-            " A non-finite input or {bad_dt} gives the safe output (0 within the limits) and a flag, and moves no state."
-        )),
-        (_, true) => {
-            lines.push(format!(
-                " A non-finite input, {bad_dt}, or A(x) singular or with a reciprocal condition number below {},",
-                crate::sym::format_number(c.controller.min_rcond)
-            ));
-            lines.push(" gives the safe output (0 within the limits) on every input and a flag, and moves no state.".into());
-        }
-        (_, false) => lines.push(format!(
-            " A non-finite input, {bad_dt} or a zero decoupling term gives the safe output (0 within the limits)"
-        )),
-    }
-    if !mimo && !matches!(c.controller.law, Law::Pid { .. }) {
-        lines.push(" and a flag, and moves no state.".into());
-    }
-    lines
+    let outputs: Vec<(&str, usize)> =
+        compiled.analyzed.analysis.outputs.iter().map(|o| (o.name.as_str(), o.relative_degree)).collect();
+    c.controller.doc_lines(&outputs, &c.gains)
 }
 
 /// What the hoisted work depends on: "parameters", "constants" (kept as symbols), or both.

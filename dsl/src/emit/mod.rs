@@ -11,7 +11,7 @@ mod plant;
 mod program;
 
 use crate::Compiled;
-use crate::sym::{ExprId, Number, Program, SymbolId};
+use crate::sym::{ExprId, Program, SymbolId};
 use proc_macro2::TokenStream;
 use program::Scope;
 use quote::quote;
@@ -371,11 +371,6 @@ fn let_lines(printed: &crate::sym::Shared) -> String {
 /// "1 operation after CSE", "24 operations after CSE".
 pub(crate) fn operations(n: usize) -> String {
     format!("{n} operation{} after CSE", if n == 1 { "" } else { "s" })
-}
-
-/// Gains as documentation: `k0 = 4100625, k1 = 510300, ...`.
-pub(crate) fn gains_text(gains: &[(String, Number)]) -> String {
-    gains.iter().map(|(n, v)| format!("{n} = {}", crate::sym::format_number(*v))).collect::<Vec<_>>().join(", ")
 }
 
 /// The module as a formatted Rust file (what `liectl emit` writes).

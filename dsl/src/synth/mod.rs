@@ -18,6 +18,7 @@
 //!
 //! Every error points at the key (or value) it is about.
 
+pub mod describe;
 pub mod poly;
 
 use crate::check::nearest;

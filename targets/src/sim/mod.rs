@@ -20,6 +20,8 @@
 //!   the loop), the figures kept by [`figures`] as the rig keeps them.
 //! - [`report`]: the CSV, the JSON summary and the comparison table; [`plot`]: the
 //!   paper's figure set as SVG or PNG.
+//! - [`native`]: a `model!` module's controller and plant as the simulator runs them (the
+//!   generated-code path, bit for bit the interpreted one).
 //!
 //! **Architecture invariant:** the controller sees only what a real one would: the
 //! sensed state, the reference and the sample time. The plant may be another model than
@@ -28,6 +30,7 @@
 pub mod board;
 pub mod controller;
 pub mod figures;
+pub mod native;
 pub mod plant;
 pub mod plot;
 pub mod report;

@@ -311,7 +311,7 @@ impl Simulation {
     }
 
     /// Runs the scenario with `controller` on a plant integrated by `plant` (a `model!`
-    /// module's `Plant`, [`GeneratedPlant`](crate::interpret::GeneratedPlant)) instead of
+    /// module's `Plant`, [`GeneratedPlant`](super::native::GeneratedPlant)) instead of
     /// the interpreted model; the outputs y = h(x) are still the interpreted model's.
     pub fn run_native(&self, controller: &mut dyn SimController, plant: &mut dyn NativePlant) -> Trace {
         let mut traces = self.run_native_lockstep(&mut [controller], &mut [plant]);
