@@ -6,3 +6,4 @@ pub mod inspect;
 pub mod interpret;
 pub mod rig;
 pub mod sim;
+pub mod spanned;

@@ -13,7 +13,7 @@
 //! reported at the key too.
 
 use crate::sim::SimError;
-use crate::sim::scenario::{integer_in, span};
+use crate::spanned::{integer_in, span};
 use liectl_dsl::diag::Diagnostic;
 use liectl_dsl::model::Model;
 use liectl_dsl::source::{SourceFile, Span};
@@ -90,15 +90,7 @@ pub struct RigOutput {
 
 /// Parses and checks a rig file against the controller's model.
 pub fn load(file: &SourceFile, model: &Model) -> Result<Rig, SimError> {
-    let raw: raw::File = toml::from_str(&file.text).map_err(|e| {
-        // error: missing field `device`
-        let message = e.message().trim_end().trim_end_matches('.').to_string();
-        let mut d = Diagnostic::error(message);
-        if let Some(range) = e.span() {
-            d = d.at(Span::new(range.start, range.end), "here");
-        }
-        SimError::single(file.clone(), d.help("docs/rig.md lists every key and its type"))
-    })?;
+    let raw: raw::File = crate::spanned::parse(file, "docs/rig.md")?;
     let mut errors = Vec::new();
     let rig = resolve(file, &raw, model, &mut errors);
     if errors.is_empty() {
@@ -122,15 +114,7 @@ fn integer(errors: &mut Vec<Diagnostic>, key: &str, value: &toml::Spanned<i64>, 
 }
 
 fn number(errors: &mut Vec<Diagnostic>, key: &str, value: &toml::Spanned<raw::Num>) -> Option<f64> {
-    let v = match value.get_ref() {
-        raw::Num::Int(i) => *i as f64,
-        raw::Num::Float(x) => *x,
-    };
-    if !v.is_finite() {
-        errors.push(Diagnostic::error(format!("`{key}` is not finite")).at(span(value), "NaN or infinite"));
-        return None;
-    }
-    Some(v)
+    crate::spanned::number(key, value).map_err(|d| errors.push(d)).ok()
 }
 
 /// The index of `name` among `names`, or an error at the key.
@@ -323,13 +307,7 @@ mod raw {
     use std::collections::BTreeMap;
     use toml::Spanned;
 
-    /// A TOML integer or float.
-    #[derive(Debug, Deserialize)]
-    #[serde(untagged)]
-    pub enum Num {
-        Int(i64),
-        Float(f64),
-    }
+    pub use crate::spanned::Num;
 
     #[derive(Debug, Deserialize)]
     #[serde(deny_unknown_fields)]
@@ -413,6 +391,17 @@ mod tests {
         assert!(text.contains("error: `outputs.V.gain` is 0"), "{text}");
         assert!(text.contains("error: `outputs.V.limits` is empty"), "{text}");
         assert!(text.contains("--> rig.toml:8:8"), "{text}");
+    }
+
+    #[test]
+    fn numbers_may_be_constant_expressions() {
+        let text = "device = \"/dev/comedi0\"\n[outputs.V]\nchannel = 0\ngain = \"24/10\"\nlimits = [\"-2*pi\", 6]\n";
+        let rig = load(&SourceFile::new("rig.toml", text), &model()).unwrap_or_else(|e| panic!("{}", e.render_plain()));
+        assert_eq!(rig.outputs[0].gain, 2.4);
+        assert_eq!(rig.outputs[0].limits, Some((-std::f64::consts::TAU, 6.0)));
+        let text = errors("device = \"/dev/comedi0\"\n[outputs.V]\nchannel = 0\ngain = \"2*kp\"\n");
+        assert!(text.contains("error: `outputs.V.gain` is not a number"), "{text}");
+        assert!(text.contains("--> rig.toml:4:8"), "{text}");
     }
 
     #[test]

@@ -12,6 +12,7 @@
 //! column; all the errors of a file are reported together.
 
 use super::SimError;
+use crate::spanned::{integer_in, span};
 use liectl_dsl::diag::Diagnostic;
 use liectl_dsl::model::Model;
 use liectl_dsl::source::{SourceFile, Span};
@@ -128,18 +129,8 @@ impl Parsed {
 
 /// Parses a scenario's TOML (syntax and the schema's keys and types).
 pub fn parse(file: &SourceFile) -> Result<Parsed, SimError> {
-    match toml::from_str::<raw::File>(&file.text) {
-        Ok(raw) => Ok(Parsed { raw, file: file.clone() }),
-        Err(e) => {
-            // error: unknown field `durations`, expected one of `title`, `duration`, ...
-            let message = e.message().trim_end().trim_end_matches('.').to_string();
-            let mut d = Diagnostic::error(message);
-            if let Some(range) = e.span() {
-                d = d.at(Span::new(range.start, range.end), "here");
-            }
-            Err(SimError::single(file.clone(), d.help("docs/scenarios.md lists every key and its type")))
-        }
-    }
+    let raw = crate::spanned::parse(file, "docs/scenarios.md")?;
+    Ok(Parsed { raw, file: file.clone() })
 }
 
 /// Checks a parsed scenario against the controller's model (with its outputs' relative
@@ -159,22 +150,6 @@ pub fn resolve(
         r.errors.sort_by_key(|d| d.primary_span().map(|s| s.start).unwrap_or(u32::MAX));
         Err(SimError { files: vec![(parsed.file.clone(), r.errors)] })
     }
-}
-
-/// Where a TOML value is, as a span into its file.
-pub(crate) fn span<T>(s: &toml::Spanned<T>) -> Span {
-    let range = s.span();
-    Span::new(range.start, range.end)
-}
-
-/// A TOML integer checked to lie in `lo..=hi`, or the error at its key.
-pub(crate) fn integer_in(value: &toml::Spanned<i64>, key: &str, lo: i64, hi: i64) -> Result<i64, Diagnostic> {
-    let v = *value.get_ref();
-    if v < lo || v > hi {
-        // error: `substeps` must be in 1..=100000
-        return Err(Diagnostic::error(format!("`{key}` must be in {lo}..={hi}")).at(span(value), format!("is {v}")));
-    }
-    Ok(v)
 }
 
 struct Resolver<'a> {
@@ -252,26 +227,7 @@ impl Resolver<'_> {
     }
 
     fn number(&mut self, key: &str, value: &toml::Spanned<raw::Num>) -> Option<f64> {
-        let v = match value.get_ref() {
-            raw::Num::Float(x) => *x,
-            raw::Num::Int(i) => *i as f64,
-            raw::Num::Text(text) => match liectl_dsl::check::constant(text) {
-                Ok(v) => v,
-                Err(e) => {
-                    // error: `reference.y.moves[0].to` is not a number: unknown name `p`
-                    self.error(
-                        Diagnostic::error(format!("`{key}` is not a number: {e}"))
-                            .at(span(value), "expected a number or a constant expression such as \"pi/2\""),
-                    );
-                    return None;
-                }
-            },
-        };
-        if !v.is_finite() {
-            self.error(Diagnostic::error(format!("`{key}` is not finite")).at(span(value), "NaN or infinite"));
-            return None;
-        }
-        Some(v)
+        crate::spanned::number(key, value).map_err(|d| self.error(d)).ok()
     }
 
     fn positive(&mut self, key: &str, value: &toml::Spanned<raw::Num>) -> Option<f64> {
@@ -773,39 +729,7 @@ mod raw {
     use std::collections::BTreeMap;
     use toml::Spanned;
 
-    /// A number: a TOML float or integer, or a string holding a constant expression
-    /// (`"pi/2"`).
-    #[derive(Debug)]
-    pub enum Num {
-        Int(i64),
-        Float(f64),
-        Text(String),
-    }
-
-    impl<'de> Deserialize<'de> for Num {
-        fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Num, D::Error> {
-            struct Visitor;
-            impl serde::de::Visitor<'_> for Visitor {
-                type Value = Num;
-                fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                    f.write_str("a number, or a string holding a constant expression such as \"pi/2\"")
-                }
-                fn visit_i64<E>(self, v: i64) -> Result<Num, E> {
-                    Ok(Num::Int(v))
-                }
-                fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Num, E> {
-                    i64::try_from(v).map(Num::Int).map_err(|_| E::custom("an integer beyond 2^63"))
-                }
-                fn visit_f64<E>(self, v: f64) -> Result<Num, E> {
-                    Ok(Num::Float(v))
-                }
-                fn visit_str<E>(self, v: &str) -> Result<Num, E> {
-                    Ok(Num::Text(v.to_string()))
-                }
-            }
-            deserializer.deserialize_any(Visitor)
-        }
-    }
+    pub use crate::spanned::Num;
 
     #[derive(Debug, Deserialize)]
     #[serde(deny_unknown_fields)]
