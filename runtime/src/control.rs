@@ -416,10 +416,9 @@ fn solve_and_saturate<T: Real, const M: usize>(
     limits: [Limits<T>; M],
 ) -> (Outputs<T, M>, [[T; M]; M]) {
     let none = [[T::ZERO; M]; M];
-    let identity: [[T; M]; M] = core::array::from_fn(|i| core::array::from_fn(|j| T::from_f64(f64::from(i == j))));
-    let entries = match &decoupling {
+    let entries = match decoupling {
         Decoupling::Matrix(entries) | Decoupling::Inverse(entries) => entries,
-        Decoupling::Identity => &identity,
+        Decoupling::Identity => core::array::from_fn(|i| core::array::from_fn(|j| T::from_f64(f64::from(i == j)))),
     };
     if !all_finite(&numerator) || !entries.iter().all(|row| all_finite(row)) {
         // An infinite entry of A^-1 (no NaN anywhere) is a singular A: a parameter that
@@ -434,7 +433,7 @@ fn solve_and_saturate<T: Real, const M: usize>(
         Decoupling::Inverse(b) => {
             crate::decoupling::condition(&b).map(|rcond| crate::decoupling::Inverse { inverse: b, rcond })
         }
-        Decoupling::Identity => Some(crate::decoupling::Inverse { inverse: identity, rcond: T::ONE }),
+        Decoupling::Identity => Some(crate::decoupling::Inverse { inverse: entries, rcond: T::ONE }),
     };
     let Some(inverse) = inverse else {
         return (fault_all(limits, Status::SINGULAR), none);

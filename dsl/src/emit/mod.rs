@@ -280,30 +280,37 @@ fn program_outputs(exprs: &crate::sym::Exprs, program: &Program, scope: &Scope) 
 
 /// An `f32` literal of exactly `v` (its shortest decimal, which reads back to `v`).
 fn f32_literal(v: f32) -> TokenStream {
-    if v == f32::INFINITY {
-        quote!(f32::INFINITY)
-    } else if v == f32::NEG_INFINITY {
-        quote!(f32::NEG_INFINITY)
-    } else if v < 0.0 {
-        let lit = proc_macro2::Literal::f32_unsuffixed(-v);
-        quote!(-#lit)
-    } else {
-        let lit = proc_macro2::Literal::f32_unsuffixed(v);
-        quote!(#lit)
-    }
+    float_literal(quote!(f32), v.is_infinite(), v < 0.0, || {
+        proc_macro2::Literal::f32_unsuffixed(if v < 0.0 { -v } else { v })
+    })
 }
 
+/// An `f64` literal of exactly `v`.
 fn f64_literal(v: f64) -> TokenStream {
-    if v == f64::INFINITY {
-        quote!(f64::INFINITY)
-    } else if v == f64::NEG_INFINITY {
-        quote!(f64::NEG_INFINITY)
-    } else if v < 0.0 {
-        let lit = proc_macro2::Literal::f64_unsuffixed(-v);
-        quote!(-#lit)
-    } else {
-        let lit = proc_macro2::Literal::f64_unsuffixed(v);
-        quote!(#lit)
+    float_literal(quote!(f64), v.is_infinite(), v < 0.0, || {
+        proc_macro2::Literal::f64_unsuffixed(if v < 0.0 { -v } else { v })
+    })
+}
+
+/// A float of type `ty`: `ty::INFINITY` or `ty::NEG_INFINITY` where infinite, else the
+/// literal of its magnitude, negated where negative.
+fn float_literal(
+    ty: TokenStream,
+    infinite: bool,
+    negative: bool,
+    magnitude: impl FnOnce() -> proc_macro2::Literal,
+) -> TokenStream {
+    match (infinite, negative) {
+        (true, false) => quote!(#ty::INFINITY),
+        (true, true) => quote!(#ty::NEG_INFINITY),
+        (false, true) => {
+            let lit = magnitude();
+            quote!(-#lit)
+        }
+        (false, false) => {
+            let lit = magnitude();
+            quote!(#lit)
+        }
     }
 }
 
