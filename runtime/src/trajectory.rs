@@ -198,7 +198,7 @@ pub enum ProfileError {
 /// assert!(status.is_empty());
 /// assert!((y[0] - FRAC_PI_2 / 2.0).abs() < 1e-12); // phi(1/2) = 1/2
 /// ```
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Profile<T, const N: usize> {
     smoothness: usize,
     start: T,

@@ -7,3 +7,4 @@ pub mod interpret;
 pub mod rig;
 pub mod sim;
 pub mod spanned;
+pub mod sweep;

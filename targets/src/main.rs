@@ -1,6 +1,7 @@
 //! The `liectl` command.
 
 mod firmware;
+mod sweep_cli;
 
 use clap::{Parser, Subcommand};
 use liectl_dsl::source::SourceFile;
@@ -63,6 +64,32 @@ enum Command {
         /// Print the summary as JSON instead of a table.
         #[arg(long)]
         json: bool,
+        #[command(flatten)]
+        perturb: PerturbArgs,
+    },
+    /// Run a scenario many times on a perturbed plant (parameters, initial state,
+    /// disturbances, encoders, noise, from a sweep file; see docs/sweeps.md), every run on
+    /// every core: pass rates, percentiles, the worst run, a sensitivity ranking, plots.
+    #[command(subcommand_negates_reqs = true, args_conflicts_with_subcommands = true)]
+    Sweep {
+        #[command(subcommand)]
+        merge: Option<SweepCommand>,
+        /// The `.lie` model file the controllers are designed on.
+        #[arg(required = true)]
+        model: Option<PathBuf>,
+        /// A `controller` block of the model, `zero` (open loop), or `all` (every block).
+        #[arg(long, value_name = "NAME|all", required = true)]
+        controller: Option<String>,
+        /// The scenario (TOML; see docs/scenarios.md).
+        #[arg(long, value_name = "SCENARIO.toml", required = true)]
+        scenario: Option<PathBuf>,
+        /// What varies and what passes (TOML; see docs/sweeps.md).
+        #[arg(long, value_name = "SWEEP.toml", required = true)]
+        sweep: Option<PathBuf>,
+        #[command(flatten)]
+        options: sweep_cli::Options,
+        #[command(flatten)]
+        outputs: sweep_cli::Outputs,
     },
     /// Run a model's controller on a data-acquisition card over comedilib (a Sensoray 626),
     /// in real time: the scenario's reference, the rig file's wiring (see docs/rig.md).
@@ -113,6 +140,62 @@ enum Command {
     },
 }
 
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Join the parts of a sharded sweep (`liectl sweep --shard K/N`) into its report.
+    Merge {
+        /// The parts, as the shards printed them (JSON).
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
+        #[command(flatten)]
+        outputs: sweep_cli::Outputs,
+    },
+}
+
+/// What `liectl sim` may change in the scenario, as one run of a sweep changes it; the
+/// controllers keep their model's values.
+#[derive(clap::Args, Debug)]
+struct PerturbArgs {
+    /// Override plant parameters: NAME=VALUE,...
+    #[arg(long, value_name = "NAME=VALUE,...")]
+    param: Option<String>,
+    /// Override initial values of plant states: NAME=VALUE,...
+    #[arg(long, value_name = "NAME=VALUE,...")]
+    initial: Option<String>,
+    /// Multiply disturbance profiles (by their `[disturbance.NAME]` table): NAME=FACTOR,...
+    #[arg(long, value_name = "NAME=FACTOR,...")]
+    disturbance: Option<String>,
+    /// Give every encoder this many counts per revolution.
+    #[arg(long, value_name = "COUNTS")]
+    counts: Option<u32>,
+    /// Add white Gaussian noise of this standard deviation to every state the sensors
+    /// read, its sequence fixed by SEED.
+    #[arg(long, value_name = "STD:SEED")]
+    noise: Option<String>,
+}
+
+impl PerturbArgs {
+    fn perturbation(&self) -> Result<sim::Perturbation, String> {
+        let list = |text: &Option<String>, flag: &str| text.as_deref().map(|t| assignments(t, flag)).transpose();
+        let noise = match &self.noise {
+            None => None,
+            Some(text) => {
+                let parsed = text.split_once(':').and_then(|(std, seed)| {
+                    Some(sim::scenario::Noise { std: std.trim().parse().ok()?, seed: seed.trim().parse().ok()? })
+                });
+                Some(parsed.ok_or_else(|| format!("--noise: expected STD:SEED (such as 1e-4:7), found `{text}`"))?)
+            }
+        };
+        Ok(sim::Perturbation {
+            params: list(&self.param, "--param")?.unwrap_or_default(),
+            initial: list(&self.initial, "--initial")?.unwrap_or_default(),
+            disturbances: list(&self.disturbance, "--disturbance")?.unwrap_or_default(),
+            counts_per_rev: self.counts,
+            noise,
+        })
+    }
+}
+
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 enum FloatArg {
     F32,
@@ -130,8 +213,21 @@ fn main() -> ExitCode {
         Command::Inspect { model, json, at, param, search_box, explain, timings } => {
             inspect_command(&model, json, at, param, search_box, explain, timings)
         }
-        Command::Sim { model, controller, scenario, csv, plot, json } => {
-            sim_command(&model, &controller, &scenario, csv.as_deref(), plot.as_deref(), json)
+        Command::Sim { model, controller, scenario, csv, plot, json, perturb } => {
+            let outputs = SimOutputs { csv: csv.as_deref(), plot: plot.as_deref(), json };
+            sim_command(&model, &controller, &scenario, outputs, &perturb)
+        }
+        Command::Sweep { merge: Some(SweepCommand::Merge { parts, outputs }), .. } => sweep_cli::merge(&parts, outputs),
+        Command::Sweep { merge: None, model, controller, scenario, sweep, options, outputs } => {
+            match (model, controller, scenario, sweep) {
+                (Some(model), Some(controller), Some(scenario), Some(sweep)) => {
+                    let files =
+                        sweep_cli::Files { model: &model, controller: &controller, scenario: &scenario, sweep: &sweep };
+                    sweep_cli::sweep(files, options, outputs)
+                }
+                // clap requires them without a subcommand.
+                _ => usage_error("liectl sweep needs MODEL, --controller, --scenario and --sweep"),
+            }
         }
         Command::Run { model, controller, rig, scenario, csv } => {
             run_command(&model, &controller, &rig, &scenario, csv.as_deref())
@@ -436,14 +532,25 @@ fn compiled_model(path: &Path, options: &lie::Options) -> Result<(SourceFile, li
     }
 }
 
+/// What `liectl sim` writes besides the table.
+struct SimOutputs<'a> {
+    csv: Option<&'a Path>,
+    plot: Option<&'a Path>,
+    json: bool,
+}
+
 fn sim_command(
     model_path: &Path,
     selection: &str,
     scenario_path: &Path,
-    csv: Option<&Path>,
-    plot: Option<&Path>,
-    json: bool,
+    outputs: SimOutputs,
+    perturb: &PerturbArgs,
 ) -> ExitCode {
+    let SimOutputs { csv, plot, json } = outputs;
+    let perturbation = match perturb.perturbation() {
+        Ok(p) => p,
+        Err(e) => return usage_error(e),
+    };
     if let Some(p) = plot
         && sim::plot::format_of(p).is_none()
     {
@@ -458,8 +565,9 @@ fn sim_command(
         Ok(n) => n,
         Err(e) => return usage_error(format_args!("--controller: {e}")),
     };
-    let simulation = match load_scenario(analyzed, scenario_path) {
-        Ok(s) => s,
+    let simulation = match load_scenario(analyzed, scenario_path).map(|s| s.perturbed(&perturbation)) {
+        Ok(Ok(s)) => s,
+        Ok(Err(e)) => return usage_error(e),
         Err(code) => return code,
     };
     let mut controllers = match sim::controllers_for(&compiled, &names) {

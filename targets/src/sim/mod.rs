@@ -20,6 +20,8 @@
 //!   the loop), the figures kept by [`figures`] as the rig keeps them.
 //! - [`report`]: the CSV, the JSON summary and the comparison table; [`plot`]: the
 //!   paper's figure set as SVG or PNG.
+//! - [`perturb`]: a scenario changed as one run of a robustness sweep changes it (plant
+//!   parameters, initial state, disturbance amplitudes, encoders, measurement noise).
 //! - [`native`]: a `model!` module's controller and plant as the simulator runs them (the
 //!   generated-code path, bit for bit the interpreted one).
 //!
@@ -31,6 +33,7 @@ pub mod board;
 pub mod controller;
 pub mod figures;
 pub mod native;
+pub mod perturb;
 pub mod plant;
 pub mod plot;
 pub mod report;
@@ -38,6 +41,7 @@ pub mod run;
 pub mod scenario;
 
 pub use controller::{SimController, ZERO, ZeroController, controller_names, controllers_for};
+pub use perturb::Perturbation;
 pub use plant::Plant;
 pub use run::{NativePlant, NativeRun, Simulation, Summary, Trace};
 pub use scenario::Scenario;

@@ -61,6 +61,10 @@ pub struct Plant {
     output_state_registers: Vec<(usize, usize)>,
     output_values: Vec<f64>,
     operation_count: usize,
+    /// Every symbol's value with the file's parameters, and each parameter's name and
+    /// symbol, for [`set_params`](Self::set_params).
+    defaults: Vec<f64>,
+    params: Vec<(String, SymbolId)>,
 }
 
 /// The evaluation state of `L` copies of a plant run in lockstep: the tape's registers,
@@ -91,28 +95,15 @@ impl Plant {
             let roots = outputs.iter().map(|&r| builder.lower(r)).collect();
             builder.finish(roots)
         };
-        let mut symbols = model.default_symbol_values();
-        for (name, value) in params {
-            if let Some(p) = model.param(name) {
-                symbols[p.symbol.0 as usize] = *value;
-            }
-        }
         let varying = |s: SymbolId| varying_symbols.contains(&s);
         let tape = Tape::with_invariant(&program, |s| !varying(s));
         let output_tape = Tape::with_invariant(&output_program, |s| !varying(s));
         let registers_of = |tape: &Tape, symbols: &[SymbolId]| -> Vec<(usize, usize)> {
             symbols.iter().enumerate().filter_map(|(i, &s)| Some((i, tape.symbol_register(s)?))).collect()
         };
-        let start = |tape: &Tape| {
-            // Parameters in place, then the parameter-only work, once.
-            let mut r = tape.registers();
-            tape.set_symbols(&mut r, &symbols);
-            tape.run_invariant(&mut r);
-            r
-        };
         let out = tape.output_registers();
         let input_terms = input_terms.iter().map(|&(i, j)| (i, out[n + n * j + i] as usize, j)).collect();
-        Plant {
+        let mut plant = Plant {
             states: n,
             inputs: model.inputs.len(),
             state_registers: registers_of(&tape, &state_symbols),
@@ -121,19 +112,54 @@ impl Plant {
             f_registers: out[..n].iter().map(|&r| r as usize).collect(),
             input_terms,
             one: Lanes {
-                registers: Tape::lanes(&start(&tape)),
+                registers: Vec::new(),
                 k: std::array::from_fn(|_| vec![[0.0]; n]),
                 disturbances: vec![0.0; disturbance_symbols.len()],
             },
             one_x: Vec::with_capacity(n),
             one_u: Vec::with_capacity(model.inputs.len()),
-            output_registers: start(&output_tape),
+            output_registers: Vec::new(),
             output_state_registers: registers_of(&output_tape, &state_symbols),
             output_values: vec![0.0; outputs.len()],
             operation_count: program.operation_count(),
             tape,
             output_tape,
+            defaults: model.default_symbol_values(),
+            params: model.params.iter().map(|p| (p.name.clone(), p.symbol)).collect(),
+        };
+        plant.set_params(params);
+        plant
+    }
+
+    /// The file's parameter values, overridden by `params` (name, value; a name the model
+    /// does not have is ignored: [`param_names`](Self::param_names) lists those it has),
+    /// and the parameter-only work done again.
+    pub fn set_params(&mut self, params: &[(String, f64)]) {
+        let mut symbols = self.defaults.clone();
+        for (name, value) in params {
+            if let Some((_, s)) = self.params.iter().find(|(n, _)| n == name) {
+                symbols[s.0 as usize] = *value;
+            }
         }
+        let start = |tape: &Tape| {
+            // Parameters in place, then the parameter-only work, once.
+            let mut r = tape.registers();
+            tape.set_symbols(&mut r, &symbols);
+            tape.run_invariant(&mut r);
+            r
+        };
+        self.one.registers = Tape::lanes(&start(&self.tape));
+        self.output_registers = start(&self.output_tape);
+    }
+
+    /// The plant's parameters, in file order.
+    pub fn param_names(&self) -> impl Iterator<Item = &str> {
+        self.params.iter().map(|(n, _)| n.as_str())
+    }
+
+    /// Parameter `name`'s value in the file.
+    pub fn file_value(&self, name: &str) -> Option<f64> {
+        self.params.iter().find(|(n, _)| n == name).map(|(_, s)| self.defaults[s.0 as usize])
     }
 
     /// The number of states.
@@ -234,6 +260,35 @@ impl Plant {
             k: std::array::from_fn(|_| vec![[0.0; L]; n]),
             disturbances: vec![0.0; self.disturbance_count],
         }
+    }
+
+    /// The evaluation state of `L` runs in lockstep on these plants (one model's, each
+    /// with its own parameters), lane `l` `plants[l]`'s; lanes past the plants given
+    /// repeat the last one.
+    ///
+    /// Panics if a plant is not laid out as the first one (another model's tape).
+    pub fn lanes_of<const L: usize>(plants: &[&Plant]) -> Lanes<L> {
+        let first = plants[0];
+        for p in plants {
+            let same = p.one.registers.len() == first.one.registers.len()
+                && p.tape.varying_count() == first.tape.varying_count()
+                && p.f_registers == first.f_registers
+                && p.input_terms == first.input_terms;
+            assert!(same, "plants of different models in lockstep");
+        }
+        let registers = (0..first.one.registers.len())
+            .map(|r| std::array::from_fn(|l| plants[l.min(plants.len() - 1)].one.registers[r][0]))
+            .collect();
+        Lanes {
+            registers,
+            k: std::array::from_fn(|_| vec![[0.0; L]; first.states]),
+            disturbances: vec![0.0; first.disturbance_count],
+        }
+    }
+
+    /// Its numbers of states, inputs and disturbances.
+    pub fn shape(&self) -> (usize, usize, usize) {
+        (self.states, self.inputs, self.disturbance_count)
     }
 
     /// The derivative at the RK4 stage state `x + scale k` (`x` for `None`) on every lane

@@ -23,7 +23,7 @@ const WIDTH: u32 = 1400;
 const PANEL_HEIGHT: u32 = 330;
 
 /// Colours of the controllers, in order (Matplotlib's "tab10").
-const COLOURS: [RGBColor; 8] = [
+pub(crate) const COLOURS: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -68,17 +68,9 @@ struct Panel {
 
 /// Draws the figure set of `traces` (runs of `sim`'s scenario) into `path`.
 pub fn plot(path: &Path, sim: &Simulation, traces: &[Trace], title: &str) -> Result<(), String> {
-    static REGISTER: Once = Once::new();
-    REGISTER.call_once(|| {
-        // The font is ours and valid; if it were not, text would be missing, not wrong.
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
-    });
     let panels = panels(sim, traces);
     let height = PANEL_HEIGHT * panels.len() as u32 + 60;
-    let format = format_of(path).ok_or_else(|| format!("`{}`: the plot must be a .svg or a .png", path.display()))?;
-    // The backends report a file they cannot create as a nested Debug dump: say it here.
-    std::fs::File::create(path).map_err(|e| format!("cannot write the plot `{}`: {e}", path.display()))?;
-    match format {
+    match prepare(path)? {
         Format::Svg => draw(SVGBackend::new(path, (WIDTH, height)).into_drawing_area(), &panels, title, sim, false)
             .map_err(|e| e.to_string()),
         // The bitmap backend joins the segments of a wide polyline with miters, which
@@ -88,6 +80,19 @@ pub fn plot(path: &Path, sim: &Simulation, traces: &[Trace], title: &str) -> Res
             .map_err(|e| e.to_string()),
     }
     .map_err(|e| format!("cannot draw `{}`: {e}", path.display()))
+}
+
+/// Registers the built-in font (once), checks the file's format and that it can be
+/// created: the backends report a file they cannot create as a nested Debug dump.
+pub(crate) fn prepare(path: &Path) -> Result<Format, String> {
+    static REGISTER: Once = Once::new();
+    REGISTER.call_once(|| {
+        // The font is ours and valid; if it were not, text would be missing, not wrong.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+    let format = format_of(path).ok_or_else(|| format!("`{}`: the plot must be a .svg or a .png", path.display()))?;
+    std::fs::File::create(path).map_err(|e| format!("cannot write the plot `{}`: {e}", path.display()))?;
+    Ok(format)
 }
 
 /// Run `i`'s curve of `values`, in its controller's colour.
@@ -225,7 +230,7 @@ fn range_panel(sim: &Simulation, traces: &[Trace]) -> Option<Panel> {
 
 /// A tick label with the digits its axis needs: `lo..hi` holds about 7 ticks. Fixed
 /// decimals for magnitudes in [1e-3, 1e5), else scientific; a value that rounds to 0 is `0`.
-fn tick(v: f64, lo: f64, hi: f64) -> String {
+pub(crate) fn tick(v: f64, lo: f64, hi: f64) -> String {
     let step = ((hi - lo) / 7.0).abs();
     let magnitude = lo.abs().max(hi.abs());
     if step == 0.0 || !step.is_finite() {

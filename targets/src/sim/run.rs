@@ -28,6 +28,9 @@ use liectl_dsl::diag::Diagnostic;
 use liectl_dsl::model::{Model, Variable};
 use liectl_dsl::source::{SourceFile, Span};
 use liectl_runtime::{SliceLoop, Status};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
 use std::path::Path;
 
 /// A scenario ready to run on a plant, for any number of controllers.
@@ -213,6 +216,21 @@ impl Simulation {
         Ok(simulation)
     }
 
+    /// The plant's parameters, in file order.
+    pub fn plant_param_names(&self) -> impl Iterator<Item = &str> {
+        self.plant.param_names()
+    }
+
+    /// A plant parameter's value in its model file.
+    pub fn plant_file_value(&self, name: &str) -> Option<f64> {
+        self.plant.file_value(name)
+    }
+
+    /// The plant's parameters: the file's, overridden by `params`.
+    pub(super) fn set_plant_params(&mut self, params: &[(String, f64)]) {
+        self.plant.set_params(params);
+    }
+
     /// The runtime loop's configuration for the scenario as it is now (sensors, limits,
     /// ranges, references).
     fn wiring(&self) -> Wiring {
@@ -268,15 +286,8 @@ impl Simulation {
 
     /// Up to [`MAX_LANES`] runs in lockstep.
     fn run_group(&self, group: &mut [Box<dyn SimController>]) -> Vec<Trace> {
-        let mut controllers: Vec<&mut dyn SimController> =
-            group.iter_mut().map(|c| -> &mut dyn SimController { c.as_mut() }).collect();
-        match controllers.len() {
-            0 => Vec::new(),
-            1 => self.run_lockstep::<1>(&mut controllers),
-            2 => self.run_lockstep::<2>(&mut controllers),
-            3 => self.run_lockstep::<3>(&mut controllers),
-            _ => self.run_lockstep::<MAX_LANES>(&mut controllers),
-        }
+        let mut runs: Vec<LaneRun> = group.iter_mut().map(|c| -> LaneRun { (self, c.as_mut()) }).collect();
+        Simulation::run_lanes(&mut runs)
     }
 
     /// Runs the scenario with `controller` (reset first): the lockstep code with one lane.
@@ -285,25 +296,68 @@ impl Simulation {
     /// one the runtime's loop refuses (a mistake in the program, not a signal); so do the
     /// other `run` functions.
     pub fn run(&self, controller: &mut dyn SimController) -> Trace {
-        let mut trace = self.run_lockstep::<1>(&mut [controller]);
+        let mut trace = Simulation::lockstep::<1>(&mut [(self, controller)]);
         trace.pop().expect("one run, one trace")
     }
 
+    /// Up to [`MAX_LANES`] runs in lockstep, each a simulation (its plant, parameters,
+    /// initial state, sensing) and a controller: the lanes of one tape, so their plants
+    /// must be one model and their scenarios differ only in what a
+    /// [`Perturbation`](super::Perturbation) other than a disturbance's factor changes (the
+    /// disturbances are evaluated once for all the lanes). Each trace is, bit for bit,
+    /// what [`run`](Self::run) gives on its simulation.
+    ///
+    /// Panics if the simulations' plants are of different shapes, their timing or
+    /// disturbances differ, or there are more than [`MAX_LANES`] runs (mistakes in the
+    /// program, not signals).
+    pub fn run_lanes(runs: &mut [LaneRun]) -> Vec<Trace> {
+        if let Some((first, _)) = runs.first() {
+            for (sim, _) in runs.iter() {
+                assert!(first.shares_lanes_with(sim), "runs in lockstep on plants or timing that differ");
+            }
+        }
+        match runs.len() {
+            0 => Vec::new(),
+            1 => Simulation::lockstep::<1>(runs),
+            2 => Simulation::lockstep::<2>(runs),
+            3 => Simulation::lockstep::<3>(runs),
+            4 => Simulation::lockstep::<MAX_LANES>(runs),
+            n => panic!("{n} runs in lockstep, more than MAX_LANES"),
+        }
+    }
+
+    /// Whether runs of `self` and `other` can be the lanes of one tape: one plant model,
+    /// the same timing and the same disturbances.
+    pub fn shares_lanes_with(&self, other: &Simulation) -> bool {
+        let (a, b) = (&self.scenario, &other.scenario);
+        let same_drives = a.disturbances.len() == b.disturbances.len()
+            && a.disturbances.iter().zip(&b.disturbances).all(|(x, y)| {
+                x.name == y.name && x.targets == y.targets && x.scale == y.scale && x.profile == y.profile
+            });
+        self.plant_name == other.plant_name
+            && self.plant.shape() == other.plant.shape()
+            && (a.sample_time, a.samples, a.substeps) == (b.sample_time, b.samples, b.substeps)
+            && same_drives
+    }
+
     /// `L` runs in lockstep: each sample, every run still going samples and steps its
-    /// controller, then all the plants advance together as lanes.
-    fn run_lockstep<const L: usize>(&self, controllers: &mut [&mut dyn SimController]) -> Vec<Trace> {
-        let sc = &self.scenario;
-        let mut group = self.plant.lanes::<L>();
-        let (n, m) = (self.plant.states(), self.plant.inputs());
+    /// controller, then all the plants advance together as lanes (each lane with its own
+    /// parameters).
+    fn lockstep<const L: usize>(runs: &mut [LaneRun]) -> Vec<Trace> {
+        let first = runs[0].0;
+        let sc = &first.scenario;
+        let plants: Vec<&Plant> = runs.iter().map(|(sim, _)| &sim.plant).collect();
+        let mut group = Plant::lanes_of::<L>(&plants);
+        let (n, m) = (first.plant.states(), first.plant.inputs());
         let mut x = vec![[0.0; L]; n];
         let mut u = vec![[0.0; L]; m];
-        self.drive(controllers, |plant, lanes, t, disturbances| {
+        Simulation::drive(runs, |lanes, t, disturbances| {
             for (l, lane) in lanes.iter().enumerate() {
                 (0..n).for_each(|i| x[i][l] = lane.x[i]);
                 (0..m).for_each(|j| u[j][l] = lane.u_plant[j]);
             }
             let mut d = |t: f64, d: &mut [f64]| disturbances.write(t, d);
-            plant.advance_lanes(&mut group, t, sc.sample_time, sc.substeps, &mut x, &u, &mut d);
+            first.plant.advance_lanes(&mut group, t, sc.sample_time, sc.substeps, &mut x, &u, &mut d);
             for (l, lane) in lanes.iter_mut().enumerate().filter(|(_, l)| !l.stopped) {
                 (0..n).for_each(|i| lane.x[i] = x[i][l]);
             }
@@ -365,7 +419,8 @@ impl Simulation {
         let substeps = sc.substeps.max(1);
         // The substeps' times as `Dynamics::advance` computes them.
         let h = sc.sample_time / substeps as f64;
-        self.drive(controllers, |_, lanes, t, disturbances| {
+        let mut runs: Vec<LaneRun> = controllers.iter_mut().map(|c| -> LaneRun { (self, &mut **c) }).collect();
+        Simulation::drive(&mut runs, |lanes, t, disturbances| {
             let mut d = |t: f64, d: &mut [f64]| disturbances.write(t, d);
             for i in 0..substeps {
                 for (lane, plant) in lanes.iter_mut().zip(plants.iter_mut()) {
@@ -376,39 +431,42 @@ impl Simulation {
     }
 
     /// The sampled loop around a way to advance the plants: each sample, every run still
-    /// going samples and steps its controller; then `advance(plant, lanes, t, d)` moves
-    /// every lane's `x` from `t` to `t + dt` under its `u_plant` (`plant` is the
-    /// interpreted one, whose outputs the samples record; `d` gives the disturbances at a
-    /// time). A run whose plant state stops being finite stops there (its lane keeps
-    /// being advanced, unread); the loop ends when every run has.
-    fn drive(
-        &self,
-        controllers: &mut [&mut dyn SimController],
-        mut advance: impl FnMut(&mut Plant, &mut [Lane], f64, &mut Disturbances),
-    ) -> Vec<Trace> {
-        let sc = &self.scenario;
-        let mut plant = self.plant.clone();
-        let wiring = self.wiring();
-        let mut buffers: Vec<LoopBuffers> = controllers.iter().map(|_| self.loop_buffers(&wiring)).collect();
-        let mut lanes: Vec<Lane> =
-            controllers.iter_mut().zip(&mut buffers).map(|(c, b)| Lane::start(self, &wiring, &mut **c, b)).collect();
+    /// going samples and steps its controller; then `advance(lanes, t, d)` moves every
+    /// lane's `x` from `t` to `t + dt` under its `u_plant` (`d` gives the disturbances at
+    /// a time; the first run's, which every run shares). A run whose plant state stops
+    /// being finite stops there (its lane keeps being advanced, unread); the loop ends
+    /// when every run has.
+    fn drive(runs: &mut [LaneRun], mut advance: impl FnMut(&mut [Lane], f64, &mut Disturbances)) -> Vec<Trace> {
+        let sc = &runs[0].0.scenario;
+        let wirings: Vec<Wiring> = runs.iter().map(|(sim, _)| sim.wiring()).collect();
+        let mut buffers: Vec<LoopBuffers> =
+            runs.iter().zip(&wirings).map(|((sim, _), wiring)| sim.loop_buffers(wiring)).collect();
+        let mut lanes: Vec<Lane> = runs
+            .iter_mut()
+            .zip(&wirings)
+            .zip(&mut buffers)
+            .map(|(((sim, c), wiring), b)| Lane::start(sim, wiring, &mut **c, b))
+            .collect();
         let mut disturbances = Disturbances { scenario: sc, buffer: [0.0; DISTURBANCE_BUFFER] };
         for k in 0..=sc.samples {
             for lane in lanes.iter_mut().filter(|l| !l.stopped) {
-                lane.sample(self, &mut plant, k);
+                lane.sample(k);
             }
             if k == sc.samples || lanes.iter().all(|l| l.stopped) {
                 break;
             }
             let t = k as f64 * sc.sample_time;
-            advance(&mut plant, &mut lanes, t, &mut disturbances);
+            advance(&mut lanes, t, &mut disturbances);
             for lane in lanes.iter_mut().filter(|l| !l.stopped) {
                 lane.advanced(t + sc.sample_time);
             }
         }
-        lanes.into_iter().map(|l| l.finish(self)).collect()
+        lanes.into_iter().map(Lane::finish).collect()
     }
 }
+
+/// One run of a lockstep group ([`Simulation::run_lanes`]): its simulation and controller.
+pub type LaneRun<'a> = (&'a Simulation, &'a mut dyn SimController);
 
 /// A controller and the plant it runs on, for [`Simulation::run_all_native`].
 pub type NativeRun = (Box<dyn SimController>, Box<dyn NativePlant>);
@@ -442,7 +500,7 @@ impl Disturbances<'_> {
             let out = &mut self.buffer[..drive.targets.len()];
             drive.profile.eval(t, out);
             for (&target, &v) in drive.targets.iter().zip(out.iter()) {
-                d[target] = v;
+                d[target] = drive.scale * v;
             }
         }
     }
@@ -451,6 +509,9 @@ impl Disturbances<'_> {
 /// One run in progress: the runtime's loop over its controller and buffers (allocated
 /// once, in [`Lane::start`]), the plant's state and the trace so far.
 struct Lane<'c> {
+    sim: &'c Simulation,
+    /// The run's plant, for its outputs y = h(x) (which may read its parameters).
+    plant: Plant,
     wiring: &'c Wiring,
     control: SliceLoop<'c, f64, MAX_MOVES>,
     law: Law<'c>,
@@ -466,6 +527,8 @@ struct Lane<'c> {
     y: Vec<f64>,
     y_ref: Vec<f64>,
     figures: Figures,
+    /// The scenario's measurement noise: its standard deviation and its sequence.
+    noise: Option<(f64, ChaCha8Rng)>,
     saturated: Vec<usize>,
     status: Status,
     /// The plant's state stopped being finite: nothing more is recorded.
@@ -515,6 +578,8 @@ impl<'c> Lane<'c> {
         let mut law = Law::new(controller, n_in);
         control.start(&mut SimBoard { wiring, x: &x_true, applied: &mut u_applied }, &mut law);
         Lane {
+            sim,
+            plant: sim.plant.clone(),
             wiring,
             control,
             law,
@@ -526,6 +591,7 @@ impl<'c> Lane<'c> {
             y: vec![0.0; n_out],
             y_ref: vec![0.0; n_out],
             figures: Figures::new(n_out, n_in),
+            noise: sc.noise.map(|n| (n.std, ChaCha8Rng::seed_from_u64(n.seed))),
             saturated: vec![0; n_in],
             status: Status::empty(),
             stopped: false,
@@ -534,14 +600,21 @@ impl<'c> Lane<'c> {
 
     /// Control sample `k`: the loop's sample (sense, reference, step, saturate, actuate)
     /// on the plant's state, and the record of it (the plant's outputs from `plant`).
-    fn sample(&mut self, sim: &Simulation, plant: &mut Plant, k: usize) {
+    fn sample(&mut self, k: usize) {
+        let sim = self.sim;
         let sc = &sim.scenario;
         let dt = sc.sample_time;
         let t = k as f64 * dt;
         for (i, &p) in sim.state_map.iter().enumerate() {
             self.x_true[i] = self.x[p];
         }
-        self.check_ranges(sim, t);
+        self.check_ranges(t);
+        if let Some((std, rng)) = &mut self.noise {
+            for v in &mut self.x_true {
+                let z: f64 = StandardNormal.sample(rng);
+                *v += *std * z;
+            }
+        }
         let mut board = SimBoard { wiring: self.wiring, x: &self.x_true, applied: &mut self.u_applied };
         let sample = self.control.step(&mut board, &mut self.law);
         self.status |= sample.status;
@@ -561,7 +634,7 @@ impl<'c> Lane<'c> {
 
         // Record the sample.
         trace.time.push(t);
-        let y = plant.outputs(&self.x);
+        let y = self.plant.outputs(&self.x);
         for (yi, &o) in self.y.iter_mut().zip(&sim.output_map) {
             *yi = y[o];
         }
@@ -583,7 +656,8 @@ impl<'c> Lane<'c> {
 
     /// Flags `OUT_OF_RANGE` and records where, the first time a plant state at `t` is
     /// outside its declared range.
-    fn check_ranges(&mut self, sim: &Simulation, t: f64) {
+    fn check_ranges(&mut self, t: f64) {
+        let sim = self.sim;
         if self.trace.summary.out_of_range.is_some() {
             return;
         }
@@ -608,7 +682,8 @@ impl<'c> Lane<'c> {
     }
 
     /// The trace, with its summary.
-    fn finish(self, sim: &Simulation) -> Trace {
+    fn finish(self) -> Trace {
+        let sim = self.sim;
         let mut trace = self.trace;
         let s = &mut trace.summary;
         s.fault = self.control.fault().map(|fault| Trip {

@@ -60,6 +60,18 @@ pub struct Scenario {
     pub actuators: Vec<Actuator>,
     /// Parameter overrides for the plant, by name (checked to exist).
     pub plant_params: Vec<(String, f64)>,
+    /// Extra measurement noise (none from a file: `liectl sim --noise` and the sweeps
+    /// set it, [`Perturbation`](super::perturb::Perturbation)).
+    pub noise: Option<Noise>,
+}
+
+/// White Gaussian noise added to every state the sensors read, before they read it (so
+/// an encoder counts the noisy angle): standard deviation `std` in each state's unit, the
+/// sequence fixed by `seed`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Noise {
+    pub std: f64,
+    pub seed: u64,
 }
 
 /// The reference of one output: `y*` and its derivatives come from `profile`.
@@ -74,8 +86,13 @@ pub struct Reference {
 /// derivative.
 #[derive(Clone, Debug)]
 pub struct DisturbanceDrive {
+    /// The disturbance the profile is named after (its `[disturbance.NAME]` table).
+    pub name: String,
     pub profile: Trajectory,
     pub targets: Vec<usize>,
+    /// Every value the profile gives is multiplied by this (1 from a file; a sweep's
+    /// amplitude factor).
+    pub scale: f64,
 }
 
 /// How the controller sees the state.
@@ -273,6 +290,7 @@ impl Resolver<'_> {
             sensing,
             actuators,
             plant_params,
+            noise: None,
         }
     }
 
@@ -481,7 +499,7 @@ impl Resolver<'_> {
             if let Some(profile) = self.profile(&key, order, spec.start.as_ref(), &spec.moves)
                 && ok
             {
-                drives.push(DisturbanceDrive { profile, targets });
+                drives.push(DisturbanceDrive { name: name.get_ref().clone(), profile, targets, scale: 1.0 });
             }
         }
         drives
