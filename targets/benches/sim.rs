@@ -157,6 +157,24 @@ fn all_five_with_run_all(bencher: divan::Bencher, cores: usize) {
 /// The paper plant's f and g (`f ++ g`, 23 operations) at one state, through the general
 /// evaluator (`Program::build` and `Program::eval_into`), as a tape, and as the simulated
 /// plant runs them (a tape with the parameter-only work hoisted).
+/// 16 runs of a sweep of the paper FL experiment (`liectl sweep --controller fl`: Ja, Jb,
+/// ks, m and l off by up to 20 %, encoders of 4000 or 1000 counts), on 1 and on 2 threads:
+/// the runs in lockstep, 4 plants to a tape, each reduced to its figures.
+#[divan::bench(args = [1, 2], sample_count = 5, sample_size = 1)]
+fn sweep_16_fl_runs(bencher: divan::Bencher, jobs: usize) {
+    use liectl_targets::sweep::{runs, spec};
+    let (compiled, sim) = setup();
+    let text = "[params]\nJa = { kind = \"uniform\", spread = 0.2 }\nJb = { kind = \"uniform\", spread = 0.2 }
+ks = { kind = \"uniform\", spread = 0.2 }\nm = { kind = \"uniform\", spread = 0.2 }\nl = { kind = \"uniform\", spread = 0.2 }
+[sensing]\ncounts_per_rev = { kind = \"values\", values = [4000, 1000] }\n";
+    let sweep =
+        spec::load(&SourceFile::new("sweep.toml", text), &sim).unwrap_or_else(|e| panic!("{}", e.render_plain()));
+    let names = ["fl".to_string()];
+    let make = || liectl_targets::sim::controllers_for(&compiled, &names).expect("fl");
+    bencher
+        .bench_local(|| divan::black_box(runs::run(&sim, &sweep, 1, &make, 0..16, jobs).expect("runs").records.len()));
+}
+
 mod plant_evaluation {
     use liectl_dsl::sym::{Builder, ExprId, Program, SymbolId, Tape};
 

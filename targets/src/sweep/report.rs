@@ -241,34 +241,30 @@ pub fn report(header: &Header, results: &Results) -> Report {
 }
 
 /// The worst run of controller `c`: a fault first (the earliest run), then the largest
-/// ratio of a figure to its bound, or with no bounds the largest ISI.
+/// ratio of a figure to its bound, ties (runs that never settled, say) broken by the
+/// larger ISI; with no bounds, the largest ISI.
 fn worst<'r>(header: &Header, records: &'r [Record], c: usize) -> Option<&'r Record> {
-    let score = |o: &Outcome| -> f64 {
-        if o.fault.is_some() {
-            return f64::INFINITY;
-        }
+    let score = |o: &Outcome| -> (f64, f64) {
         let ratios = header
             .bounds
             .iter()
             .filter_map(|(name, bound)| FIGURES.iter().find(|(n, _)| n == name).map(|(_, read)| read(o) / bound));
-        let worst = ratios.fold(f64::NEG_INFINITY, f64::max);
+        let ratio = ratios.fold(f64::NEG_INFINITY, f64::max);
         // A NaN figure is as bad as a fault.
-        if worst.is_nan() || o.isi.is_nan() {
-            return f64::INFINITY;
+        if o.fault.is_some() || ratio.is_nan() || o.isi.is_nan() {
+            return (f64::INFINITY, f64::INFINITY);
         }
-        if header.bounds.is_empty() { o.isi } else { worst }
+        (ratio, o.isi)
     };
     // The first of the worst: runs are in order, so ties go to the earliest.
-    records
-        .iter()
-        .fold(None, |best: Option<(&Record, f64)>, r| {
-            let s = score(&r.outcomes[c]);
-            match best {
-                Some((_, b)) if !(s > b) => best,
-                _ => Some((r, s)),
-            }
-        })
-        .map(|(r, _)| r)
+    let mut best: Option<(&Record, (f64, f64))> = None;
+    for r in records {
+        let s = score(&r.outcomes[c]);
+        if best.is_none_or(|(_, b)| s.0 > b.0 || (s.0 == b.0 && s.1 > b.1)) {
+            best = Some((r, s));
+        }
+    }
+    best.map(|(r, _)| r)
 }
 
 /// `liectl sim MODEL --controller NAME --scenario SCENARIO OPTIONS`.
