@@ -77,7 +77,8 @@ pub struct ControllerIr {
     pub finish: Finish,
     /// Whether the program's decoupling block is A(x)^-1 (in closed form,
     /// [`Analysis::inverse`]), row by row, rather than A(x): cheaper when it simplifies, as
-    /// the runtime then has nothing to solve.
+    /// the runtime then has nothing to solve. With one output, 1 / L_g L_f^(r-1) h where
+    /// that is of the parameters alone (computed once; the step multiplies by it).
     pub inverse: bool,
     /// Named gains, for docs and `inspect`: (name, value).
     pub gains: Vec<(String, Number)>,
@@ -305,8 +306,20 @@ struct Decoupling<'a> {
 
 /// A(x)^-1 when the analysis found it in closed form and the step computes it in no more
 /// operations than A(x) plus what the runtime's solve then adds (adj(A) / det A: m^2
-/// products and a division); else A(x).
-fn decoupling_rows(model: &Model, analysis: &Analysis) -> (Vec<Vec<ExprId>>, bool) {
+/// products and a division); else A(x). With one output whose L_g L_f^(r-1) h is of the
+/// parameters alone, its reciprocal: computed once when they are set, so that the step
+/// multiplies where it would divide.
+fn decoupling_rows(model: &mut Model, analysis: &Analysis) -> (Vec<Vec<ExprId>>, bool) {
+    if let [row] = analysis.decoupling.as_slice()
+        && let [d] = row.as_slice()
+    {
+        let varying = varying_symbols(model);
+        if model.exprs.depends_on_any(*d, &varying) {
+            return (analysis.decoupling.clone(), false);
+        }
+        let minus_one = model.exprs.num(crate::sym::Number::MINUS_ONE);
+        return (vec![vec![model.exprs.pow(*d, minus_one)]], true);
+    }
     let Some(inverse) = analysis.inverse.as_ref().filter(|_| analysis.outputs.len() > 1) else {
         return (analysis.decoupling.clone(), false);
     };
@@ -668,7 +681,8 @@ fn lie_labels(model: &Model, ch: &Channel, z: &[Operand], row: &[Operand], inver
 /// of A^-1, `A^-1[i][j] = d u_i / d v_j`, when the block is the inverse).
 fn decoupling_labels(model: &Model, ch: &Channel, row: &[Operand], inverse: bool) -> Vec<(Operand, String)> {
     if row.len() == 1 && ch.name == "h" {
-        return vec![(row[0], format!("L_g L_f^{} h", ch.r - 1))];
+        let d = format!("L_g L_f^{} h", ch.r - 1);
+        return vec![(row[0], if inverse { format!("1 / {d}") } else { d })];
     }
     row.iter()
         .enumerate()

@@ -190,6 +190,21 @@ mod tests {
     }
 
     #[test]
+    fn a_reciprocal_divisor_multiplies_under_the_division_s_rules() {
+        let by = |n: f64, d: f64| Divisor::By(d).apply_and_saturate(n, LIMITS);
+        let times = |n: f64, r: f64| Divisor::Reciprocal(r).apply_and_saturate(n, LIMITS);
+        assert_eq!(times(48.0, 0.25), by(48.0, 4.0));
+        assert_eq!(times(480.0, 0.25), by(480.0, 4.0));
+        // 1/0 (a zero divisor) is SINGULAR, 1/inf (an infinite one) and NaN are NON_FINITE.
+        assert_eq!(times(1.0, f64::INFINITY).status, Status::SINGULAR);
+        assert_eq!(times(1.0, 0.0).status, by(1.0, f64::INFINITY).status);
+        assert_eq!(times(1.0, f64::NAN).status, Status::NON_FINITE);
+        assert_eq!(times(f64::NAN, 0.5).status, Status::NON_FINITE);
+        assert_eq!(times(1e300, 1e300).status, Status::SINGULAR);
+        assert_eq!(Divisor::Reciprocal(0.25).share(-2.0), Divisor::By(4.0).share(-2.0));
+    }
+
+    #[test]
     fn a_closed_form_inverse_gives_the_solve_s_inputs() {
         let limits = [LIMITS; 2];
         let a = [[2.0, -0.5], [0.25, 1.5]];
@@ -269,6 +284,46 @@ mod tests {
     }
 }
 
+/// How a one-input step turns its numerator into u: by dividing by L_g L_f^(r-1) h, or,
+/// where that is of the parameters alone, by multiplying by its reciprocal, which the
+/// program computes once when the parameters are set.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Divisor<T> {
+    By(T),
+    Reciprocal(T),
+}
+
+impl<T: Real> Divisor<T> {
+    /// u = numerator / d, saturated to `limits`: [`divide_and_saturate`], or the product
+    /// with 1/d under the same rules (an infinite reciprocal is a zero d, `SINGULAR`; a
+    /// zero one an infinite d, `NON_FINITE`).
+    #[inline(always)]
+    fn apply_and_saturate(self, numerator: T, limits: Limits<T>) -> Output<T> {
+        match self {
+            Divisor::By(d) => divide_and_saturate(numerator, d, limits),
+            Divisor::Reciprocal(r) => {
+                if !numerator.is_finite() || r.is_nan() || r == T::ZERO {
+                    return fault(limits, Status::NON_FINITE);
+                }
+                let u = numerator * r;
+                if !u.is_finite() {
+                    return fault(limits, Status::SINGULAR);
+                }
+                saturate(u, limits)
+            }
+        }
+    }
+
+    /// `scale / d`: how u moves with a term that enters its numerator with weight `scale`.
+    #[inline(always)]
+    fn share(self, scale: T) -> T {
+        match self {
+            Divisor::By(d) => scale / d,
+            Divisor::Reciprocal(r) => scale * r,
+        }
+    }
+}
+
 /// Whether an output stage reported a fault (then internal states must not move).
 fn faulted<T>(out: &Output<T>) -> bool {
     out.status.intersects(Status::NON_FINITE.union(Status::SINGULAR))
@@ -279,17 +334,17 @@ fn faulted<T>(out: &Output<T>) -> bool {
 /// e_0 dt, and u depends on it through -c_0 / (L_g L_f^(r-1) h).
 fn finish_fl<T: Real>(
     numerator: T,
-    decoupling: T,
+    decoupling: Divisor<T>,
     e0: T,
     integral: Option<(&mut T, T)>,
     dt: T,
     limits: Limits<T>,
 ) -> Output<T> {
-    let out = divide_and_saturate(numerator, decoupling, limits);
+    let out = decoupling.apply_and_saturate(numerator, limits);
     if let Some((w, c0)) = integral
         && !faulted(&out)
     {
-        integrate(w, e0, dt, -c0 / decoupling, &out, limits);
+        integrate(w, e0, dt, decoupling.share(-c0), &out, limits);
     }
     out
 }
@@ -312,20 +367,20 @@ struct Twisting<'a, T> {
 fn finish_sta<T: Real>(
     sigma: T,
     numerator: T,
-    decoupling: T,
+    decoupling: Divisor<T>,
     e0: T,
     twisting: Twisting<'_, T>,
     dt: T,
     limits: Limits<T>,
 ) -> Output<T> {
     let term = twisting_term(sigma, twisting.a, *twisting.nu);
-    let out = divide_and_saturate(numerator + term, decoupling, limits);
+    let out = decoupling.apply_and_saturate(numerator + term, limits);
     if !faulted(&out) {
         let rate = -twisting.w * math::sign(sigma);
-        integrate(twisting.nu, rate, dt, T::ONE / decoupling, &out, limits);
+        integrate(twisting.nu, rate, dt, decoupling.share(T::ONE), &out, limits);
         if let Some((w, alpha0)) = twisting.integral {
             // u falls as σ rises (through -a sqrt|σ| sign σ), and σ rises with ∫e.
-            integrate(w, e0, dt, -alpha0 / decoupling, &out, limits);
+            integrate(w, e0, dt, decoupling.share(-alpha0), &out, limits);
         }
     }
     out
@@ -603,10 +658,11 @@ pub fn finish<T: Real, const M: usize>(
     dt: T,
     limits: [Limits<T>; M],
 ) -> Outputs<T, M> {
-    if M == 1 && !matches!(values.decoupling, Decoupling::Inverse(_)) {
+    if M == 1 {
         let decoupling = match values.decoupling {
-            Decoupling::Matrix(a) => a[0][0],
-            _ => T::ONE,
+            Decoupling::Matrix(a) => Divisor::By(a[0][0]),
+            Decoupling::Inverse(a) => Divisor::Reciprocal(a[0][0]),
+            Decoupling::Identity => Divisor::By(T::ONE),
         };
         let (sigma, numerator, e0, limits) = (values.sigma[0], values.numerator[0], values.e0[0], limits[0]);
         let InternalStates { integral, twisting } = state;

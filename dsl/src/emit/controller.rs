@@ -175,6 +175,7 @@ fn what_it_computes(finish: &Finish, mimo: bool, inverse: bool) -> String {
     let what = finish.computes(mimo);
     if inverse {
         what.replace("the decoupling matrix A(x)", "the inverse decoupling matrix A(x)^-1")
+            .replace("L_g L_f^(r-1) h", "1 / L_g L_f^(r-1) h")
     } else {
         what.into()
     }
