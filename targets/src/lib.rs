@@ -1,7 +1,9 @@
 //! liectl's targets and its command line: `liectl inspect`, the desktop simulator (`sim`),
-//! the real-time loop on a data-acquisition card over comedilib (`rig`, `liectl run`), and
-//! the Cortex-M firmware (in the binary).
+//! robustness sweeps over it (`sweep`), the real-time loop on a data-acquisition card over
+//! comedilib (`rig`, `liectl run`), and the Cortex-M firmware crate `liectl emit --target`
+//! writes (`firmware`).
 
+pub mod firmware;
 pub mod inspect;
 pub mod interpret;
 pub mod rig;

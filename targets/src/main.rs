@@ -1,12 +1,11 @@
 //! The `liectl` command.
 
-mod firmware;
 mod sweep_cli;
 
 use clap::{Parser, Subcommand};
 use liectl_dsl::source::SourceFile;
 use liectl_dsl::{diag, lie};
-use liectl_targets::{inspect, sim};
+use liectl_targets::{firmware, inspect, sim};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 

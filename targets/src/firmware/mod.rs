@@ -24,10 +24,10 @@
 //! Invariant: nothing written names an absolute path; the runtime is found through a path
 //! relative to DIR, so a crate moved with its checkout still builds.
 
+use crate::sim::scenario::{EncoderSensor, Reference, Scenario, Sensing};
 use liectl_dsl::Compiled;
 use liectl_runtime::EstimatorConfig;
 use liectl_runtime::sensor::Encoder;
-use liectl_targets::sim::scenario::{Scenario, Sensing};
 use std::fmt::Write as _;
 use std::path::{Component, Path, PathBuf};
 
@@ -96,7 +96,7 @@ pub fn firmware(request: &Request) -> Result<Vec<File>, String> {
         (PathBuf::from("memory-stm32f407.x"), include_str!("templates/memory-stm32f407.x").to_string()),
         (PathBuf::from("src/main.rs"), fill(include_str!("templates/main.rs.in"))),
         (PathBuf::from("src/model.rs"), model_rs),
-        (PathBuf::from("src/scenario.rs"), scenario_rs(request)),
+        (PathBuf::from("src/scenario.rs"), scenario_rs(request, &fill)),
         (PathBuf::from("src/measure.rs"), include_str!("templates/measure.rs").to_string()),
         (PathBuf::from("src/board/mod.rs"), include_str!("templates/board_mod.rs").to_string()),
         (PathBuf::from("src/board/qemu.rs"), fill(include_str!("templates/board_qemu.rs.in"))),
@@ -189,22 +189,64 @@ fn f32_literal(v: f64) -> String {
     if text.contains('.') || text.contains('e') { text } else { format!("{text}.0") }
 }
 
-fn scenario_rs(request: &Request) -> String {
+/// The scenario module: `templates/scenario.rs.in` with the scenario's values.
+fn scenario_rs(request: &Request, fill: &dyn Fn(&str) -> String) -> String {
     let sc = request.scenario;
     let model = &request.compiled.analyzed.model;
-    let encoders: Vec<_> = match &sc.sensing {
-        Sensing::Ideal => Vec::new(),
-        Sensing::Encoders(list) => list.clone(),
+    let encoders: &[EncoderSensor] = match &sc.sensing {
+        Sensing::Ideal => &[],
+        Sensing::Encoders(list) => list,
     };
-    let moves = sc.references.iter().map(|r| r.profile.segments().len()).max().unwrap_or(0).max(1);
     let mut measured = vec![false; model.states.len()];
-    for e in &encoders {
+    for e in encoders {
         measured[e.state] = true;
         if let Some(v) = e.velocity {
             measured[v] = true;
         }
     }
-    // The largest distance between two values any reference takes: the scale of "tracked".
+    let limits: Vec<(f64, f64)> =
+        sc.actuators.iter().map(|a| a.limits.unwrap_or((f64::NEG_INFINITY, f64::INFINITY))).collect();
+    let dacs = sc.actuators.iter().zip(&limits).map(|(a, (lo, hi))| match a.dac_bits {
+        Some(bits) => format!("({bits}, {}, {})", f32_literal(*lo), f32_literal(*hi)),
+        None => "(0, 0.0, 0.0)".to_string(),
+    });
+    let ranges = model.states.iter().map(|s| match s.range {
+        Some((lo, hi)) => format!("Limits {{ lo: {}, hi: {} }}", f32_literal(lo), f32_literal(hi)),
+        None => "Limits { lo: f32::NEG_INFINITY, hi: f32::INFINITY }".to_string(),
+    });
+    let join = |items: &mut dyn Iterator<Item = String>| items.collect::<Vec<_>>().join(", ");
+    let values: [(&str, String); 19] = [
+        ("title", sc.title.as_ref().map_or(String::new(), |t| format!("//!\n//! {}\n", t.replace('\n', " ")))),
+        ("dt", f32_literal(sc.sample_time)),
+        ("plant_dt", format!("{:?}", sc.sample_time)),
+        ("duration", sc.duration.to_string()),
+        ("samples", sc.samples.to_string()),
+        ("substeps", sc.substeps.to_string()),
+        ("state_names", join(&mut model.states.iter().map(|s| s.name.clone()))),
+        ("initial", join(&mut sc.initial.iter().map(|v| format!("{v:?}")))),
+        ("encoders", encoders.len().to_string()),
+        ("moves", sc.references.iter().map(|r| r.profile.segments().len()).max().unwrap_or(0).max(1).to_string()),
+        ("measured", format!("{measured:?}")),
+        ("limits", join(&mut limits.iter().map(|(lo, hi)| format!("({}, {})", f32_literal(*lo), f32_literal(*hi))))),
+        ("dacs", join(&mut dacs.into_iter())),
+        ("max_error", f32_literal(max_error(sc))),
+        ("references", sc.references.iter().map(reference_rs).collect()),
+        ("encoder_channels", encoders.iter().map(|e| encoder_rs(e, sc, model)).collect()),
+        ("state_ranges", join(&mut ranges.into_iter())),
+        // Filled by `fill`.
+        ("scenario", "{{scenario}}".into()),
+        ("module", "{{module}}".into()),
+    ];
+    let mut text = include_str!("templates/scenario.rs.in").to_string();
+    for (key, value) in &values {
+        text = text.replace(&format!("{{{{{key}}}}}"), value);
+    }
+    fill(&text)
+}
+
+/// The run tracked if |y - y*| stayed within a tenth of the largest distance between two
+/// values any reference takes (0.1 where the references stay put).
+fn max_error(sc: &Scenario) -> f64 {
     let excursion = sc
         .references
         .iter()
@@ -216,169 +258,52 @@ fn scenario_rs(request: &Request) -> String {
             hi - lo
         })
         .fold(0.0, f64::max);
-    let max_error = if excursion > 0.0 { 0.1 * excursion } else { 0.1 };
+    if excursion > 0.0 { 0.1 * excursion } else { 0.1 }
+}
 
-    let mut s = String::new();
-    let w = &mut s;
-    let _ = writeln!(w, "//! The scenario `{}` as constants (see docs/scenarios.md).", request.scenario_name);
-    let _ = writeln!(w, "//!\n//! Generated by `liectl emit --target cortex-m4f`. Times in s, angles in rad.");
-    if let Some(title) = &sc.title {
-        let _ = writeln!(w, "//!\n//! {}", title.replace('\n', " "));
+/// One output's reference, as an element of `references()`.
+fn reference_rs(r: &Reference) -> String {
+    let start = r.profile.segments().first().map_or(r.profile.final_value(), |s| s.from);
+    let mut text = format!(
+        "        {{\n            // `{}`\n            let mut profile = Profile::new({}, {}).unwrap_or_else(|_| unreachable!());\n",
+        r.output,
+        r.profile.smoothness(),
+        f32_literal(start)
+    );
+    for seg in r.profile.segments() {
+        let (t0, duration, to) = (f32_literal(seg.t0), f32_literal(seg.duration), f32_literal(seg.to));
+        let _ = writeln!(text, "            let _ = profile.push_move({t0}, {duration}, {to});");
     }
-    let _ = writeln!(w);
-    let _ = writeln!(w, "use crate::model::{} as plant;", liectl_dsl::emit::names::module(&model.name));
-    let _ = writeln!(w, "#[allow(unused_imports)]");
-    let _ = writeln!(w, "use liectl_runtime::sensor::EncoderConfig;");
-    let _ = writeln!(w, "#[allow(unused_imports)]");
-    let _ = writeln!(w, "use liectl_runtime::{{EncoderChannel, EstimatorConfig, Limits, LoopConfig, Profile}};");
-    let _ = writeln!(w);
-    let _ = writeln!(w, "/// The control period.\npub const DT: f32 = {};", f32_literal(sc.sample_time));
-    let _ = writeln!(
-        w,
-        "/// The same period in `f64`, the simulated plant's (`board::qemu`): `DT` rounded to `f32`\n/// would make its clock run fast or slow.\npub const PLANT_DT: f64 = {:?};",
-        sc.sample_time
-    );
-    let _ = writeln!(w, "/// The run has `SAMPLES + 1` samples, at `t_k = k DT`, k = 0..=SAMPLES ({} s).", sc.duration);
-    let _ = writeln!(w, "pub const SAMPLES: u32 = {};", sc.samples);
-    let _ = writeln!(
-        w,
-        "/// RK4 steps per sample of the simulated plant (`board::qemu`).\npub const SUBSTEPS: u32 = {};",
-        sc.substeps
-    );
-    let initial: Vec<String> = sc.initial.iter().map(|v| format!("{v:?}")).collect();
-    let _ = writeln!(
-        w,
-        "/// The plant's initial state ({}).",
-        model.states.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ")
-    );
-    let _ = writeln!(w, "pub const INITIAL: [f64; plant::STATES] = [{}];", initial.join(", "));
-    let _ = writeln!(w, "/// Position encoders.\npub const ENCODERS: usize = {};", encoders.len());
-    let _ = writeln!(w, "/// The most moves of any output's reference.\npub const MOVES: usize = {moves};");
-    let _ = writeln!(
-        w,
-        "/// The states an encoder or its estimator gives; the others are seen as they are.\npub const MEASURED: [bool; plant::STATES] = {measured:?};"
-    );
-    let limits: Vec<(f64, f64)> = sc
-        .actuators
-        .iter()
-        .zip(&model.inputs)
-        .map(|(a, _)| a.limits.unwrap_or((f64::NEG_INFINITY, f64::INFINITY)))
-        .collect();
-    let limit_text: Vec<String> =
-        limits.iter().map(|(lo, hi)| format!("({}, {})", f32_literal(*lo), f32_literal(*hi))).collect();
-    let _ = writeln!(
-        w,
-        "/// Each input's limits.\npub const LIMITS: [(f32, f32); plant::INPUTS] = [{}];",
-        limit_text.join(", ")
-    );
-    let dacs: Vec<String> = sc
-        .actuators
-        .iter()
-        .zip(&limits)
-        .map(|(a, (lo, hi))| match a.dac_bits {
-            Some(bits) => format!("({bits}, {}, {})", f32_literal(*lo), f32_literal(*hi)),
-            None => "(0, 0.0, 0.0)".to_string(),
-        })
-        .collect();
-    let _ = writeln!(
-        w,
-        "/// Each input's DAC on the simulated board: (bits, lo, hi); 0 bits for none.\npub const DACS: [(u32, f32, f32); plant::INPUTS] = [{}];",
-        dacs.join(", ")
-    );
-    let _ = writeln!(
-        w,
-        "/// The run tracked if no fault tripped the loop and |y - y*| stayed at most this: a\n/// tenth of the reference's largest excursion.\npub const MAX_ERROR: f32 = {};",
-        f32_literal(max_error)
-    );
-    let _ = writeln!(w);
+    text + "            profile\n        },\n"
+}
 
-    // The references.
-    let _ = writeln!(w, "/// Each output's reference: rest-to-rest moves, y* continuous up to its order.");
-    let _ = writeln!(w, "pub fn references() -> [Profile<f32, MOVES>; plant::OUTPUTS] {{");
-    let _ = writeln!(w, "    [");
-    for r in &sc.references {
-        let start = r.profile.segments().first().map_or(r.profile.final_value(), |s| s.from);
-        let _ = writeln!(w, "        {{");
-        let _ = writeln!(w, "            // `{}`", r.output);
-        let _ = writeln!(
-            w,
-            "            let mut profile = Profile::new({}, {}).unwrap_or_else(|_| unreachable!());",
-            r.profile.smoothness(),
-            f32_literal(start)
-        );
-        for seg in r.profile.segments() {
-            let _ = writeln!(
-                w,
-                "            let _ = profile.push_move({}, {}, {});",
-                f32_literal(seg.t0),
-                f32_literal(seg.duration),
-                f32_literal(seg.to)
-            );
+/// One encoder, as an element of `loop_config()`'s `encoders`, homed at the initial state.
+fn encoder_rs(e: &EncoderSensor, sc: &Scenario, model: &liectl_dsl::model::Model) -> String {
+    let home = Encoder::new(e.config).map_or(0, |enc| enc.angle_to_counts(sc.initial[e.state]));
+    let estimator = match e.estimator {
+        EstimatorConfig::LowPass { cutoff_hz } => {
+            format!("EstimatorConfig::LowPass {{ cutoff_hz: {} }}", f32_literal(cutoff_hz))
         }
-        let _ = writeln!(w, "            profile");
-        let _ = writeln!(w, "        }},");
-    }
-    let _ = writeln!(w, "    ]");
-    let _ = writeln!(w, "}}");
-    let _ = writeln!(w);
-
-    // The loop's configuration.
-    let _ = writeln!(w, "/// The loop: sample time, encoders (homed at the initial state), limits, what trips it.");
-    let _ = writeln!(w, "pub fn loop_config() -> LoopConfig<f32, ENCODERS, {{ plant::INPUTS }}> {{");
-    let _ = writeln!(w, "    LoopConfig {{");
-    let _ = writeln!(w, "        dt: DT,");
-    let _ = writeln!(w, "        encoders: [");
-    for e in &encoders {
-        let home = Encoder::new(e.config).map_or(0, |enc| enc.angle_to_counts(sc.initial[e.state]));
-        let estimator = match e.estimator {
-            EstimatorConfig::LowPass { cutoff_hz } => {
-                format!("EstimatorConfig::LowPass {{ cutoff_hz: {} }}", f32_literal(cutoff_hz))
-            }
-            EstimatorConfig::Levant { lipschitz } => {
-                format!("EstimatorConfig::Levant {{ lipschitz: {} }}", f32_literal(lipschitz))
-            }
-            EstimatorConfig::ImplicitLevant { lipschitz } => {
-                format!("EstimatorConfig::ImplicitLevant {{ lipschitz: {} }}", f32_literal(lipschitz))
-            }
-        };
-        let _ = writeln!(w, "            // `{}`", model.states[e.state].name);
-        let _ = writeln!(w, "            EncoderChannel {{");
-        let _ = writeln!(
-            w,
-            "                config: EncoderConfig {{ counts_per_rev: {}, counter_bits: {}, max_jump_counts: {} }},",
-            e.config.counts_per_rev, e.config.counter_bits, e.config.max_jump_counts
-        );
-        let _ = writeln!(w, "                state: {},", e.state);
-        let _ = writeln!(w, "                velocity: {:?},", e.velocity);
-        let _ = writeln!(w, "                estimator: {estimator},");
-        let _ = writeln!(w, "                home_count: {home},");
-        let _ = writeln!(w, "            }},");
-    }
-    let _ = writeln!(w, "        ],");
-    let _ = writeln!(w, "        limits: {{");
-    let _ = writeln!(
-        w,
-        "            let mut limits = [Limits {{ lo: f32::NEG_INFINITY, hi: f32::INFINITY }}; plant::INPUTS];"
-    );
-    let _ = writeln!(w, "            for (limit, &(lo, hi)) in limits.iter_mut().zip(LIMITS.iter()) {{");
-    let _ = writeln!(w, "                *limit = Limits {{ lo, hi }};");
-    let _ = writeln!(w, "            }}");
-    let _ = writeln!(w, "            limits");
-    let _ = writeln!(w, "        }},");
-    let ranges: Vec<String> = model
-        .states
-        .iter()
-        .map(|s| match s.range {
-            Some((lo, hi)) => format!("Limits {{ lo: {}, hi: {} }}", f32_literal(lo), f32_literal(hi)),
-            None => "Limits { lo: f32::NEG_INFINITY, hi: f32::INFINITY }".to_string(),
-        })
-        .collect();
-    let _ = writeln!(w, "        // Each state's declared range: a measured state outside trips the loop.");
-    let _ = writeln!(w, "        state_ranges: &[{}],", ranges.join(", "));
-    let _ = writeln!(w, "        trip: LoopConfig::<f32, ENCODERS, {{ plant::INPUTS }}>::DEFAULT_TRIP,");
-    let _ = writeln!(w, "    }}");
-    let _ = writeln!(w, "}}");
-    s
+        EstimatorConfig::Levant { lipschitz } => {
+            format!("EstimatorConfig::Levant {{ lipschitz: {} }}", f32_literal(lipschitz))
+        }
+        EstimatorConfig::ImplicitLevant { lipschitz } => {
+            format!("EstimatorConfig::ImplicitLevant {{ lipschitz: {} }}", f32_literal(lipschitz))
+        }
+    };
+    let c = e.config;
+    format!(
+        "            // `{}`
+            EncoderChannel {{
+                config: EncoderConfig {{ counts_per_rev: {}, counter_bits: {}, max_jump_counts: {} }},
+                state: {},
+                velocity: {:?},
+                estimator: {estimator},
+                home_count: {home},
+            }},
+",
+        model.states[e.state].name, c.counts_per_rev, c.counter_bits, c.max_jump_counts, e.state, e.velocity
+    )
 }
 
 #[cfg(test)]
@@ -404,9 +329,9 @@ mod tests {
         let text = default_scenario(&compiled);
         assert!(text.contains("[initial]\nth1 = 0.1986525\nth2 = 0.05232"), "{text}");
         let scenario = liectl_dsl::source::SourceFile::new("<default scenario>", text);
-        let sim = liectl_targets::sim::Simulation::load(&compiled.analyzed, &scenario, Path::new(".")).unwrap();
+        let sim = crate::sim::Simulation::load(&compiled.analyzed, &scenario, Path::new(".")).unwrap();
         for name in ["fl", "ifl", "sta"] {
-            let mut c = liectl_targets::interpret::Interpreted::new(&compiled, name).unwrap();
+            let mut c = crate::interpret::Interpreted::new(&compiled, name).unwrap();
             let summary = sim.run(&mut c).summary;
             assert!(summary.status.is_empty(), "{name}: {:?}", summary.status);
             assert!(summary.max_abs_error < 2e-3 && summary.peak_input < 9.0, "{name}: {summary:?}");
