@@ -11,6 +11,7 @@
 use crate::lie::Analysis;
 use crate::model::Model;
 use crate::sym::{Builder, ExprId, Exprs, Node, Number, Op, Operand, Program, SymbolId, refactor};
+use crate::synth::poly::Poly;
 use crate::synth::{Controller, Law};
 
 /// The programs of a whole model.
@@ -338,6 +339,9 @@ fn decoupling_rows(model: &mut Model, analysis: &Analysis) -> (Vec<Vec<ExprId>>,
     }
 }
 
+/// One controller's step program. Each law's lowering builds it with the parameters
+/// fixed between steps, so what depends on them alone is grouped and the generated code
+/// computes it once, when they are set.
 fn lower_controller(
     model: &mut Model,
     analysis: &Analysis,
@@ -347,237 +351,283 @@ fn lower_controller(
     integral: &[SymbolId],
 ) -> ControllerIr {
     let channels = channels(model, analysis, reference, integral);
-    let m = channels.len();
     let output_names: Vec<&str> = model.outputs.iter().map(|o| o.name.as_str()).collect();
     let gains = c.law.gains(&output_names);
-    // The parameters are fixed between steps: what depends on them alone is grouped, so
-    // the generated code computes it once, when they are set.
-    let params: Vec<SymbolId> = model.fixed_symbols();
-    let exprs = &model.exprs;
-    let mut b = Builder::with_fixed(exprs, varying_symbols(model));
-    let constant = Operand::Const;
-    // The law's combination is built operation by operation, so it keeps its shape
-    // (c_k * e_k, each e_k once) instead of being distributed into the Lie derivatives.
     let (program, finish, labels) = match &c.law {
-        Law::Fl { integral: has_integral, poly } => {
-            let shift = usize::from(*has_integral);
-            let mut labels = Vec::new();
-            let (mut numerators, mut rows, mut e0s) = (Vec::new(), Vec::new(), Vec::new());
-            for ch in &channels {
-                let (r, refs, name) = (ch.r, &ch.refs, &ch.name);
-                let z: Vec<Operand> = ch.out.lf.iter().map(|&e| b.lower(e)).collect();
-                let row: Vec<Operand> = decoupling.rows[ch.index].iter().map(|&e| b.lower(e)).collect();
-                // e_k = L_f^k h - y*^(k)
-                let errors: Vec<Operand> = (0..r).map(|k| b.op(Op::Sub(z[k], refs[k]))).collect();
-                // v = y*^(r) - sum_k c_k e_k   (- c_0 ∫e, the others shifted, with the integral)
-                let coefficients = &poly[ch.index].coefficients;
-                let mut v = refs[r];
-                if *has_integral {
-                    let t = scaled(&mut b, coefficients[0], Operand::Symbol(ch.integral));
-                    v = b.op(Op::Sub(v, t));
-                }
-                for (k, &e) in errors.iter().enumerate() {
-                    if !coefficients[k + shift].is_zero() {
-                        let t = scaled(&mut b, coefficients[k + shift], e);
-                        v = b.op(Op::Sub(v, t));
-                    }
-                }
-                // (L_f^r h may be 0: then v is the numerator.)
-                let numerator = if z[r] == constant(Number::ZERO) { v } else { b.op(Op::Sub(v, z[r])) };
-                labels.extend(lie_labels(model, ch, &z, &row, decoupling.inverse));
-                labels
-                    .extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))));
-                let what =
-                    if m == 1 { "v - L_f^r h".to_string() } else { format!("v_{i} - L_f^{r} {name}", i = ch.index) };
-                labels.push((numerator, format!("{what}, v = y*^(r) - the gains times the errors")));
-                numerators.push(numerator);
-                rows.extend(row);
-                e0s.push(errors[0]);
-            }
-            let structured = (b.finish([numerators, rows, e0s].concat()), labels);
-            // The same law with the gains multiplied into the Lie derivatives, expanded
-            // and factored: with numeric parameters the linear terms merge, which can
-            // beat the structured form. The cheaper per step is kept. It is not tried
-            // when a sum is too large to expand ([`crate::sym::cost::EXPAND_LIMIT`]; the two-link
-            // arm's take most of `model!`'s time to expand and lose), or when the expanded
-            // sums already have more terms than the structured program has operations:
-            // factoring would have to win back more than it costs to try.
-            let budget = structured.0.operation_count();
-            let mut expanded = Vec::new();
-            for ch in &channels {
-                let ex = &mut model.exprs;
-                let (r, out, coefficients) = (ch.r, ch.out, &poly[ch.index].coefficients);
-                let refs_e: Vec<ExprId> = ch.reference.iter().map(|&s| ex.sym(s)).collect();
-                let mut terms = vec![refs_e[r], ex.neg(out.lf[r])];
-                if *has_integral {
-                    let (c0, w) = (ex.num(coefficients[0]), ex.sym(ch.integral));
-                    let t = ex.mul2(c0, w);
-                    terms.push(ex.neg(t));
-                }
-                for k in 0..r {
-                    let ck = ex.num(coefficients[k + shift]);
-                    let e = ex.sub(out.lf[k], refs_e[k]);
-                    let t = ex.mul2(ck, e);
-                    terms.push(ex.neg(t));
-                }
-                let sum = ex.add(&terms);
-                let within = if ex.tree_size(sum) > crate::sym::cost::EXPAND_LIMIT {
-                    None
-                } else {
-                    ex.expand_within(sum, crate::sym::cost::EXPAND_BUDGET)
-                };
-                let Some(sum) = within else {
-                    expanded.clear();
-                    break;
-                };
-                expanded.push(sum);
-            }
-            let terms: usize = expanded
-                .iter()
-                .map(|&e| match model.exprs.node(e) {
-                    crate::sym::Node::Add(ts) => ts.len(),
-                    _ => 1,
-                })
-                .sum();
-            if expanded.len() < channels.len() || terms > budget {
-                let finish =
-                    Finish::Fl { integral: has_integral.then(|| poly.iter().map(|p| p.coefficients[0]).collect()) };
-                let (program, labels) = structured;
-                return ControllerIr {
-                    controller: c.clone(),
-                    program,
-                    finish,
-                    inverse: decoupling.inverse,
-                    gains,
-                    labels,
-                };
-            }
-            let merged = {
-                let ex = &mut model.exprs;
-                let roots: Vec<ExprId> = expanded.iter().map(|&e| ex.factor(e)).collect();
-                let varying = varying_symbols(model);
-                let roots: Vec<ExprId> = roots
-                    .iter()
-                    .zip(&expanded)
-                    .map(|(&factored, &e)| {
-                        let mut candidates = vec![factored];
-                        candidates.extend(in_shared_sums(&mut model.exprs, e, factored));
-                        crate::sym::cost::cheapest(&model.exprs, &candidates, &varying, &[])
-                    })
-                    .collect();
-                let mut b = Builder::with_fixed(&model.exprs, varying);
-                let (mut numerators, mut rows, mut e0s, mut labels) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-                for (ch, &root) in channels.iter().zip(&roots) {
-                    let n = b.lower(root);
-                    let row: Vec<Operand> = decoupling.rows[ch.index].iter().map(|&e| b.lower(e)).collect();
-                    // e_0 only feeds the integral: without one it is not computed.
-                    let e0 = if *has_integral {
-                        let z0 = b.lower(ch.out.lf[0]);
-                        let e0 = b.op(Op::Sub(z0, ch.refs[0]));
-                        labels.push((e0, format!("e_0 = {} - y*", ch.name)));
-                        e0
-                    } else {
-                        Operand::Const(Number::ZERO)
-                    };
-                    let what = if m == 1 {
-                        "v - L_f^r h".to_string()
-                    } else {
-                        format!("v_{} - L_f^{} {}", ch.index, ch.r, ch.name)
-                    };
-                    labels.push((n, format!("{what}, with the gains multiplied into the Lie derivatives")));
-                    labels.extend(decoupling_labels(model, ch, &row, decoupling.inverse));
-                    numerators.push(n);
-                    rows.extend(row);
-                    e0s.push(e0);
-                }
-                (b.finish([numerators, rows, e0s].concat()), labels)
-            };
-            let (program, labels) = cheaper_program(structured, merged, &params);
-            let finish =
-                Finish::Fl { integral: has_integral.then(|| poly.iter().map(|p| p.coefficients[0]).collect()) };
-            (program, finish, labels)
-        }
-        Law::Sta { integral: has_integral, surface, w: big_w, a, equivalent } => {
-            let mut labels = Vec::new();
-            let (mut sigmas, mut numerators, mut rows, mut e0s) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-            for ch in &channels {
-                let (r, refs, name) = (ch.r, &ch.refs, &ch.name);
-                // L_f^r h only enters the equivalent control.
-                let needed = if *equivalent { r + 1 } else { r };
-                let z: Vec<Operand> = ch.out.lf[..needed].iter().map(|&e| b.lower(e)).collect();
-                let row: Vec<Operand> = decoupling.rows[ch.index].iter().map(|&e| b.lower(e)).collect();
-                let errors: Vec<Operand> = (0..r).map(|k| b.op(Op::Sub(z[k], refs[k]))).collect();
-                // σ = sum_k α_k q^(k), α_deg = 1, with q = e_0 (q = ∫e with the integral):
-                // q^(k) is e_k (e_(k-1) with the integral, and q itself is ∫e).
-                let w = Operand::Symbol(ch.integral);
-                let q = |k: usize| -> Operand {
-                    if *has_integral { if k == 0 { w } else { errors[k - 1] } } else { errors[k] }
-                };
-                let alphas = &surface[ch.index].coefficients;
-                let degree = surface[ch.index].degree();
-                let mut sigma = q(degree);
-                for k in (0..degree).rev() {
-                    if !alphas[k].is_zero() {
-                        let t = scaled(&mut b, alphas[k], q(k));
-                        sigma = b.op(Op::Add(sigma, t));
-                    }
-                }
-                let numerator = if *equivalent {
-                    // σ' = L_f^r h + L_g L_f^(r-1) h u - y*^(r) + sum_(k<deg) α_k q^(k+1): the
-                    // equivalent control cancels all of it but the input's own term.
-                    let mut acc = b.op(Op::Sub(refs[r], z[r]));
-                    for k in 0..degree {
-                        if !alphas[k].is_zero() {
-                            let t = scaled(&mut b, alphas[k], q(k + 1));
-                            acc = b.op(Op::Sub(acc, t));
-                        }
-                    }
-                    acc
-                } else {
-                    constant(Number::ZERO)
-                };
-                labels.extend(lie_labels(model, ch, &z, &row, decoupling.inverse));
-                labels
-                    .extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))));
-                let of = if m == 1 { String::new() } else { format!(" of {name}") };
-                labels.push((sigma, format!("σ, the sliding variable{of}")));
-                if *equivalent {
-                    labels.push((numerator, format!("the equivalent control's numerator{of}")));
-                }
-                sigmas.push(sigma);
-                numerators.push(numerator);
-                rows.extend(row);
-                e0s.push(errors[0]);
-            }
+        Law::Fl { integral, poly } => lower_fl(model, &channels, decoupling, *integral, poly),
+        Law::Sta { integral, surface, w, a, equivalent } => {
             let finish = Finish::Sta {
                 a: a.clone(),
-                w: big_w.clone(),
-                integral: has_integral.then(|| surface.iter().map(|s| s.coefficients[0]).collect()),
+                w: w.clone(),
+                integral: integral.then(|| surface.iter().map(|s| s.coefficients[0]).collect()),
             };
-            (b.finish([sigmas, numerators, rows, e0s].concat()), finish, labels)
+            lower_sta(model, &channels, decoupling, surface, *equivalent, finish)
         }
-        Law::Pid { on, rate, kp, ki, kd, .. } => {
-            let refs = &channels[0].refs;
-            // e = on - y*, e' = d/dt on - y*'; base = -k_p e - k_d e'.
-            let on = b.lower(*on);
-            let e = b.op(Op::Sub(on, refs[0]));
-            let mut base = constant(Number::ZERO);
-            if !kp.is_zero() {
-                let t = scaled(&mut b, *kp, e);
-                base = b.op(Op::Neg(t));
-            }
-            if !kd.is_zero() {
-                let rate = b.lower(*rate);
-                let de = b.op(Op::Sub(rate, refs[1.min(refs.len() - 1)]));
-                let t = scaled(&mut b, *kd, de);
-                base = b.op(Op::Sub(base, t));
-            }
-            let labels = vec![(e, "e = on - y*".to_string()), (base, "-k_p e - k_d e'".to_string())];
-            (b.finish(vec![base, e]), Finish::Pid { ki: *ki }, labels)
-        }
+        Law::Pid { on, rate, kp, ki, kd, .. } => lower_pid(model, &channels, (*on, *rate), [*kp, *ki, *kd]),
     };
     debug_assert_eq!(program.outputs.len(), finish.outputs(channels.len()).e0.end);
     ControllerIr { controller: c.clone(), program, finish, inverse: decoupling.inverse, gains, labels }
+}
+
+/// What a step program's operands are, for the generated code's comments.
+type Labels = Vec<(Operand, String)>;
+
+/// A law lowered: its step program, how the runtime finishes it, and its labels.
+type Lowered = (Program, Finish, Labels);
+
+/// The step program of a feedback-linearizing law: the structured form, or the same law
+/// with the gains multiplied into the Lie derivatives, expanded and factored (with
+/// numeric parameters the linear terms merge, which can beat the structured form),
+/// whichever is cheaper per step ([`fl_expanded`] says when the second is not tried).
+fn lower_fl(
+    model: &mut Model,
+    channels: &[Channel],
+    decoupling: Decoupling,
+    has_integral: bool,
+    poly: &[Poly],
+) -> Lowered {
+    let finish = Finish::Fl { integral: has_integral.then(|| poly.iter().map(|p| p.coefficients[0]).collect()) };
+    let structured = fl_structured(model, channels, decoupling, has_integral, poly);
+    let budget = structured.0.operation_count();
+    let Some(expanded) = fl_expanded(model, channels, has_integral, poly, budget) else {
+        let (program, labels) = structured;
+        return (program, finish, labels);
+    };
+    let merged = fl_merged(model, channels, decoupling, has_integral, &expanded);
+    let (program, labels) = cheaper_program(structured, merged, &model.fixed_symbols());
+    (program, finish, labels)
+}
+
+/// The structured form of a feedback-linearizing law: the numerators v_i - L_f^(r_i) h_i
+/// built operation by operation, so the law keeps its shape (c_k * e_k, each e_k once)
+/// instead of being distributed into the Lie derivatives; the decoupling block; e_0.
+fn fl_structured(
+    model: &Model,
+    channels: &[Channel],
+    decoupling: Decoupling,
+    has_integral: bool,
+    poly: &[Poly],
+) -> (Program, Labels) {
+    let m = channels.len();
+    let mut b = Builder::with_fixed(&model.exprs, varying_symbols(model));
+    let constant = Operand::Const;
+    let shift = usize::from(has_integral);
+    let mut labels = Vec::new();
+    let (mut numerators, mut rows, mut e0s) = (Vec::new(), Vec::new(), Vec::new());
+    for ch in channels {
+        let (r, refs, name) = (ch.r, &ch.refs, &ch.name);
+        let z: Vec<Operand> = ch.out.lf.iter().map(|&e| b.lower(e)).collect();
+        let row: Vec<Operand> = decoupling.rows[ch.index].iter().map(|&e| b.lower(e)).collect();
+        // e_k = L_f^k h - y*^(k)
+        let errors: Vec<Operand> = (0..r).map(|k| b.op(Op::Sub(z[k], refs[k]))).collect();
+        // v = y*^(r) - sum_k c_k e_k   (- c_0 ∫e, the others shifted, with the integral)
+        let coefficients = &poly[ch.index].coefficients;
+        let mut v = refs[r];
+        if has_integral {
+            let t = scaled(&mut b, coefficients[0], Operand::Symbol(ch.integral));
+            v = b.op(Op::Sub(v, t));
+        }
+        for (k, &e) in errors.iter().enumerate() {
+            if !coefficients[k + shift].is_zero() {
+                let t = scaled(&mut b, coefficients[k + shift], e);
+                v = b.op(Op::Sub(v, t));
+            }
+        }
+        // (L_f^r h may be 0: then v is the numerator.)
+        let numerator = if z[r] == constant(Number::ZERO) { v } else { b.op(Op::Sub(v, z[r])) };
+        labels.extend(lie_labels(model, ch, &z, &row, decoupling.inverse));
+        labels.extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))));
+        let what = if m == 1 { "v - L_f^r h".to_string() } else { format!("v_{i} - L_f^{r} {name}", i = ch.index) };
+        labels.push((numerator, format!("{what}, v = y*^(r) - the gains times the errors")));
+        numerators.push(numerator);
+        rows.extend(row);
+        e0s.push(errors[0]);
+    }
+    (b.finish([numerators, rows, e0s].concat()), labels)
+}
+
+/// Each output's v_i - L_f^(r_i) h_i with the gains multiplied into the Lie derivatives,
+/// expanded, or None where a sum is too large to expand ([`crate::sym::cost::EXPAND_LIMIT`];
+/// the two-link arm's take most of `model!`'s time to expand and lose) or the expanded
+/// sums have more terms than `budget`, the structured program's operations: factoring
+/// would have to win back more than it costs to try.
+fn fl_expanded(
+    model: &mut Model,
+    channels: &[Channel],
+    has_integral: bool,
+    poly: &[Poly],
+    budget: usize,
+) -> Option<Vec<ExprId>> {
+    let shift = usize::from(has_integral);
+    let mut expanded = Vec::new();
+    for ch in channels {
+        let ex = &mut model.exprs;
+        let (r, out, coefficients) = (ch.r, ch.out, &poly[ch.index].coefficients);
+        let refs_e: Vec<ExprId> = ch.reference.iter().map(|&s| ex.sym(s)).collect();
+        let mut terms = vec![refs_e[r], ex.neg(out.lf[r])];
+        if has_integral {
+            let (c0, w) = (ex.num(coefficients[0]), ex.sym(ch.integral));
+            let t = ex.mul2(c0, w);
+            terms.push(ex.neg(t));
+        }
+        for k in 0..r {
+            let ck = ex.num(coefficients[k + shift]);
+            let e = ex.sub(out.lf[k], refs_e[k]);
+            let t = ex.mul2(ck, e);
+            terms.push(ex.neg(t));
+        }
+        let sum = ex.add(&terms);
+        let within = if ex.tree_size(sum) > crate::sym::cost::EXPAND_LIMIT {
+            None
+        } else {
+            ex.expand_within(sum, crate::sym::cost::EXPAND_BUDGET)
+        };
+        expanded.push(within?);
+    }
+    let terms: usize = expanded
+        .iter()
+        .map(|&e| match model.exprs.node(e) {
+            crate::sym::Node::Add(ts) => ts.len(),
+            _ => 1,
+        })
+        .sum();
+    (terms <= budget).then_some(expanded)
+}
+
+/// The expanded form of a feedback-linearizing law: each expanded numerator factored (or
+/// in the shared sums its factored form computes anyway, whichever is cheapest), the
+/// decoupling block, and e_0 where an integral reads it.
+fn fl_merged(
+    model: &mut Model,
+    channels: &[Channel],
+    decoupling: Decoupling,
+    has_integral: bool,
+    expanded: &[ExprId],
+) -> (Program, Labels) {
+    let m = channels.len();
+    let ex = &mut model.exprs;
+    let roots: Vec<ExprId> = expanded.iter().map(|&e| ex.factor(e)).collect();
+    let varying = varying_symbols(model);
+    let roots: Vec<ExprId> = roots
+        .iter()
+        .zip(expanded)
+        .map(|(&factored, &e)| {
+            let mut candidates = vec![factored];
+            candidates.extend(in_shared_sums(&mut model.exprs, e, factored));
+            crate::sym::cost::cheapest(&model.exprs, &candidates, &varying, &[])
+        })
+        .collect();
+    let mut b = Builder::with_fixed(&model.exprs, varying);
+    let (mut numerators, mut rows, mut e0s, mut labels) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (ch, &root) in channels.iter().zip(&roots) {
+        let n = b.lower(root);
+        let row: Vec<Operand> = decoupling.rows[ch.index].iter().map(|&e| b.lower(e)).collect();
+        // e_0 only feeds the integral: without one it is not computed.
+        let e0 = if has_integral {
+            let z0 = b.lower(ch.out.lf[0]);
+            let e0 = b.op(Op::Sub(z0, ch.refs[0]));
+            labels.push((e0, format!("e_0 = {} - y*", ch.name)));
+            e0
+        } else {
+            Operand::Const(Number::ZERO)
+        };
+        let what =
+            if m == 1 { "v - L_f^r h".to_string() } else { format!("v_{} - L_f^{} {}", ch.index, ch.r, ch.name) };
+        labels.push((n, format!("{what}, with the gains multiplied into the Lie derivatives")));
+        labels.extend(decoupling_labels(model, ch, &row, decoupling.inverse));
+        numerators.push(n);
+        rows.extend(row);
+        e0s.push(e0);
+    }
+    (b.finish([numerators, rows, e0s].concat()), labels)
+}
+
+/// The step program of a super-twisting law: each output's σ, the equivalent control's
+/// numerator (0 without `equivalent`), the decoupling block and e_0.
+fn lower_sta(
+    model: &Model,
+    channels: &[Channel],
+    decoupling: Decoupling,
+    surface: &[Poly],
+    equivalent: bool,
+    finish: Finish,
+) -> Lowered {
+    let has_integral = matches!(&finish, Finish::Sta { integral: Some(_), .. });
+    let m = channels.len();
+    let mut b = Builder::with_fixed(&model.exprs, varying_symbols(model));
+    let constant = Operand::Const;
+    let mut labels = Vec::new();
+    let (mut sigmas, mut numerators, mut rows, mut e0s) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for ch in channels {
+        let (r, refs, name) = (ch.r, &ch.refs, &ch.name);
+        // L_f^r h only enters the equivalent control.
+        let needed = if equivalent { r + 1 } else { r };
+        let z: Vec<Operand> = ch.out.lf[..needed].iter().map(|&e| b.lower(e)).collect();
+        let row: Vec<Operand> = decoupling.rows[ch.index].iter().map(|&e| b.lower(e)).collect();
+        let errors: Vec<Operand> = (0..r).map(|k| b.op(Op::Sub(z[k], refs[k]))).collect();
+        // σ = sum_k α_k q^(k), α_deg = 1, with q = e_0 (q = ∫e with the integral):
+        // q^(k) is e_k (e_(k-1) with the integral, and q itself is ∫e).
+        let w = Operand::Symbol(ch.integral);
+        let q = |k: usize| -> Operand { if has_integral { if k == 0 { w } else { errors[k - 1] } } else { errors[k] } };
+        let alphas = &surface[ch.index].coefficients;
+        let degree = surface[ch.index].degree();
+        let mut sigma = q(degree);
+        for k in (0..degree).rev() {
+            if !alphas[k].is_zero() {
+                let t = scaled(&mut b, alphas[k], q(k));
+                sigma = b.op(Op::Add(sigma, t));
+            }
+        }
+        let numerator = if equivalent {
+            // σ' = L_f^r h + L_g L_f^(r-1) h u - y*^(r) + sum_(k<deg) α_k q^(k+1): the
+            // equivalent control cancels all of it but the input's own term.
+            let mut acc = b.op(Op::Sub(refs[r], z[r]));
+            for k in 0..degree {
+                if !alphas[k].is_zero() {
+                    let t = scaled(&mut b, alphas[k], q(k + 1));
+                    acc = b.op(Op::Sub(acc, t));
+                }
+            }
+            acc
+        } else {
+            constant(Number::ZERO)
+        };
+        labels.extend(lie_labels(model, ch, &z, &row, decoupling.inverse));
+        labels.extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))));
+        let of = if m == 1 { String::new() } else { format!(" of {name}") };
+        labels.push((sigma, format!("σ, the sliding variable{of}")));
+        if equivalent {
+            labels.push((numerator, format!("the equivalent control's numerator{of}")));
+        }
+        sigmas.push(sigma);
+        numerators.push(numerator);
+        rows.extend(row);
+        e0s.push(errors[0]);
+    }
+    (b.finish([sigmas, numerators, rows, e0s].concat()), finish, labels)
+}
+
+/// The step program of a PID: -k_p e - k_d e' and e, for `on` (and its rate `rate`).
+fn lower_pid(model: &Model, channels: &[Channel], (on, rate): (ExprId, ExprId), [kp, ki, kd]: [Number; 3]) -> Lowered {
+    let mut b = Builder::with_fixed(&model.exprs, varying_symbols(model));
+    let constant = Operand::Const;
+    let refs = &channels[0].refs;
+    // e = on - y*, e' = d/dt on - y*'; base = -k_p e - k_d e'.
+    let on = b.lower(on);
+    let e = b.op(Op::Sub(on, refs[0]));
+    let mut base = constant(Number::ZERO);
+    if !kp.is_zero() {
+        let t = scaled(&mut b, kp, e);
+        base = b.op(Op::Neg(t));
+    }
+    if !kd.is_zero() {
+        let rate = b.lower(rate);
+        let de = b.op(Op::Sub(rate, refs[1.min(refs.len() - 1)]));
+        let t = scaled(&mut b, kd, de);
+        base = b.op(Op::Sub(base, t));
+    }
+    let labels = vec![(e, "e = on - y*".to_string()), (base, "-k_p e - k_d e'".to_string())];
+    (b.finish(vec![base, e]), Finish::Pid { ki }, labels)
 }
 
 /// `e` (an expanded sum) written in the sums of two symbols that its factored form
