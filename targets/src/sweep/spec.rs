@@ -23,7 +23,7 @@ use crate::sim::scenario::{Noise, Sensing};
 use crate::sim::{Perturbation, SimError, Simulation};
 use crate::spanned::{Num, integer_in, number, parse, span};
 use liectl_dsl::diag::Diagnostic;
-use liectl_dsl::source::SourceFile;
+use liectl_dsl::source::{SourceFile, Span};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use rand_distr::{Distribution as _, StandardNormal};
@@ -342,46 +342,104 @@ fn pass(raw: &Option<Spanned<raw::Pass>>, errors: &mut Vec<Diagnostic>) -> Optio
 
 /// A factor's distribution; `nominal` is the value `spread` and `factor` are relative to.
 fn distribution(key: &str, spec: &Spanned<raw::Dist>, nominal: f64) -> Result<Distribution, Diagnostic> {
-    let d = spec.get_ref();
-    let kind = d.kind.get_ref().as_str();
-    let num = |field: &str, v: &Spanned<Num>| number(&format!("{key}.{field}"), v);
-    let pair = |field: &str, v: &Spanned<Vec<Spanned<Num>>>| -> Result<(f64, f64), Diagnostic> {
-        match v.get_ref().as_slice() {
-            [lo, hi] => {
-                let (lo, hi) = (num(field, lo)?, num(field, hi)?);
-                if lo <= hi {
-                    return Ok((lo, hi));
-                }
-                Err(Diagnostic::error(format!("`{key}.{field}` runs from {lo} down to {hi}"))
-                    .at(span(v), "expected [lo, hi] with lo <= hi"))
-            }
-            _ => Err(Diagnostic::error(format!("`{key}.{field}` must be two numbers, [lo, hi]"))
-                .at(span(v), "expected [lo, hi]")),
+    let r = DistReader { key, spec, d: spec.get_ref(), nominal };
+    match spec.get_ref().kind.get_ref().as_str() {
+        "uniform" => r.uniform(),
+        "log_uniform" => r.log_uniform(),
+        "normal" => r.normal(),
+        "values" => r.values(),
+        other => {
+            // error: `params.Ja.kind` is `gauss`, not a distribution liectl knows
+            Err(Diagnostic::error(format!("`{key}.kind` is `{other}`, not a distribution liectl knows"))
+                .at(span(&spec.get_ref().kind), "unknown kind")
+                .help("the kinds: `uniform`, `normal`, `log_uniform`, `values`"))
         }
-    };
-    // One of two ways to give a range: relative to the nominal value, or absolute.
-    let either = |relative: Option<(f64, f64)>, absolute: &Option<Spanned<Vec<Spanned<Num>>>>, names: &str| match (
-        relative, absolute,
-    ) {
-        (Some(r), None) => Ok(r),
-        (None, Some(a)) => pair("range", a),
-        _ => Err(Diagnostic::error(format!("`{key}` needs exactly one of {names}"))
-            .at(span(spec), format!("a `{kind}` distribution"))),
-    };
-    let relative = |field: &str, v: &Option<Spanned<Num>>| -> Result<Option<f64>, Diagnostic> {
+    }
+}
+
+/// One factor's distribution table, read kind by kind; every error is at its key.
+struct DistReader<'a> {
+    key: &'a str,
+    spec: &'a Spanned<raw::Dist>,
+    d: &'a raw::Dist,
+    nominal: f64,
+}
+
+impl DistReader<'_> {
+    fn kind(&self) -> &str {
+        self.d.kind.get_ref()
+    }
+
+    fn error(&self, message: String, at: Span, label: impl Into<String>) -> Diagnostic {
+        Diagnostic::error(message).at(at, label)
+    }
+
+    fn num(&self, field: &str, v: &Spanned<Num>) -> Result<f64, Diagnostic> {
+        number(&format!("{}.{field}", self.key), v)
+    }
+
+    /// A number that must be above 0 (`at_least` for a bound of its own).
+    fn positive(&self, field: &str, v: &Spanned<Num>, at_least: Option<f64>) -> Result<f64, Diagnostic> {
+        let x = self.num(field, v)?;
+        match at_least {
+            Some(min) if x < min => {
+                Err(self.error(format!("`{}.{field}` must be at least {min}", self.key), span(v), format!("is {x}")))
+            }
+            None if x <= 0.0 => {
+                Err(self.error(format!("`{}.{field}` must be above 0", self.key), span(v), format!("is {x}")))
+            }
+            _ => Ok(x),
+        }
+    }
+
+    /// `[lo, hi]` with lo <= hi.
+    fn pair(&self, field: &str, v: &Spanned<Vec<Spanned<Num>>>) -> Result<(f64, f64), Diagnostic> {
+        let key = self.key;
+        let [lo, hi] = v.get_ref().as_slice() else {
+            return Err(self.error(
+                format!("`{key}.{field}` must be two numbers, [lo, hi]"),
+                span(v),
+                "expected [lo, hi]",
+            ));
+        };
+        let (lo, hi) = (self.num(field, lo)?, self.num(field, hi)?);
+        if lo > hi {
+            return Err(self.error(
+                format!("`{key}.{field}` runs from {lo} down to {hi}"),
+                span(v),
+                "expected [lo, hi] with lo <= hi",
+            ));
+        }
+        Ok((lo, hi))
+    }
+
+    /// A relative key (`spread`, `factor`): above 0, and of a nominal value that is not 0.
+    fn relative(&self, field: &str, v: &Option<Spanned<Num>>) -> Result<Option<f64>, Diagnostic> {
         let Some(v) = v else { return Ok(None) };
-        let x = num(field, v)?;
-        if nominal == 0.0 {
-            return Err(Diagnostic::error(format!("`{key}.{field}` is relative to a nominal value of 0"))
-                .at(span(v), "would vary nothing")
+        if self.nominal == 0.0 {
+            let message = format!("`{}.{field}` is relative to a nominal value of 0", self.key);
+            return Err(self
+                .error(message, span(v), "would vary nothing")
                 .help("give an absolute `range` (or `sigma`) instead"));
         }
-        if x <= 0.0 {
-            return Err(Diagnostic::error(format!("`{key}.{field}` must be above 0")).at(span(v), format!("is {x}")));
+        self.positive(field, v, None).map(Some)
+    }
+
+    /// Exactly one of a relative form and an absolute one.
+    fn one_of<T>(&self, relative: Option<T>, absolute: Option<T>, names: &str) -> Result<T, Diagnostic> {
+        match (relative, absolute) {
+            (Some(r), None) | (None, Some(r)) => Ok(r),
+            _ => Err(self.error(
+                format!("`{}` needs exactly one of {names}", self.key),
+                span(self.spec),
+                format!("a `{}` distribution", self.kind()),
+            )),
         }
-        Ok(Some(x))
-    };
-    let extra = |allowed: &[&str]| -> Result<(), Diagnostic> {
+    }
+
+    /// No key the kind does not take.
+    fn only(&self, allowed: &[&str]) -> Result<(), Diagnostic> {
+        let d = self.d;
         let given = [
             ("spread", d.spread.is_some()),
             ("range", d.range.is_some()),
@@ -390,103 +448,76 @@ fn distribution(key: &str, spec: &Spanned<raw::Dist>, nominal: f64) -> Result<Di
             ("factor", d.factor.is_some()),
             ("values", d.values.is_some()),
         ];
-        match given.iter().find(|(name, set)| *set && !allowed.contains(name)) {
-            Some((name, _)) => {
-                Err(Diagnostic::error(format!("`{key}.{name}` does not apply to a `{kind}` distribution"))
-                    .at(span(spec), "here")
-                    .help(format!(
-                        "a `{kind}` distribution takes {}",
-                        allowed.iter().map(|a| format!("`{a}`")).collect::<Vec<_>>().join(", ")
-                    )))
-            }
-            None => Ok(()),
+        let Some((name, _)) = given.iter().find(|(name, set)| *set && !allowed.contains(name)) else { return Ok(()) };
+        let takes: Vec<String> = allowed.iter().map(|a| format!("`{a}`")).collect();
+        let kind = self.kind();
+        Err(self
+            .error(format!("`{}.{name}` does not apply to a `{kind}` distribution", self.key), span(self.spec), "here")
+            .help(format!("a `{kind}` distribution takes {}", takes.join(", "))))
+    }
+
+    fn range(&self) -> Result<Option<(f64, f64)>, Diagnostic> {
+        self.d.range.as_ref().map(|r| self.pair("range", r)).transpose()
+    }
+
+    fn uniform(&self) -> Result<Distribution, Diagnostic> {
+        self.only(&["spread", "range"])?;
+        let nominal = self.nominal;
+        let spread = self.relative("spread", &self.d.spread)?.map(|s| {
+            let (a, b) = (nominal * (1.0 - s), nominal * (1.0 + s));
+            (a.min(b), a.max(b))
+        });
+        let names = "`spread` (relative: the nominal value (1 +- spread)) and `range` ([lo, hi])";
+        let (lo, hi) = self.one_of(spread, self.range()?, names)?;
+        Ok(Distribution::Uniform { lo, hi })
+    }
+
+    fn log_uniform(&self) -> Result<Distribution, Diagnostic> {
+        self.only(&["factor", "range"])?;
+        let nominal = self.nominal;
+        let factor = self.relative("factor", &self.d.factor)?.map(|f| {
+            let f = f.max(1.0 / f);
+            let (a, b) = (nominal / f, nominal * f);
+            (a.min(b), a.max(b))
+        });
+        let names = "`factor` (the nominal value divided or multiplied by it) and `range` ([lo, hi])";
+        let (lo, hi) = self.one_of(factor, self.range()?, names)?;
+        if lo <= 0.0 {
+            let message = format!("`{}` is log-uniform, so its values must be above 0", self.key);
+            return Err(self.error(message, span(self.spec), format!("reaches {lo}")));
         }
-    };
-    let dist = match kind {
-        "uniform" => {
-            extra(&["spread", "range"])?;
-            let spread = relative("spread", &d.spread)?.map(|s| {
-                let (a, b) = (nominal * (1.0 - s), nominal * (1.0 + s));
-                (a.min(b), a.max(b))
-            });
-            let (lo, hi) = either(
-                spread,
-                &d.range,
-                "`spread` (relative: the nominal value (1 +- spread)) and `range` ([lo, hi])",
-            )?;
-            Distribution::Uniform { lo, hi }
+        Ok(Distribution::LogUniform { lo, hi })
+    }
+
+    fn normal(&self) -> Result<Distribution, Diagnostic> {
+        self.only(&["sigma", "spread", "truncate"])?;
+        let relative = self.relative("spread", &self.d.spread)?.map(|rel| rel * self.nominal.abs());
+        let absolute = self.d.sigma.as_ref().map(|s| self.positive("sigma", s, None)).transpose()?;
+        let names = "`sigma` (absolute) and `spread` (sigma relative to the nominal value)";
+        let sigma = self.one_of(relative, absolute, names)?;
+        let truncate = match &self.d.truncate {
+            None => 3.0,
+            // A narrower truncation would reject most draws.
+            Some(t) => self.positive("truncate", t, Some(0.5))?,
+        };
+        Ok(Distribution::Normal { mean: self.nominal, sigma, truncate })
+    }
+
+    fn values(&self) -> Result<Distribution, Diagnostic> {
+        self.only(&["values"])?;
+        let key = self.key;
+        let Some(list) = &self.d.values else {
+            return Err(self.error(
+                format!("`{key}` needs `values`, a list of numbers"),
+                span(self.spec),
+                "a `values` distribution",
+            ));
+        };
+        if list.get_ref().is_empty() {
+            return Err(self.error(format!("`{key}.values` is empty"), span(list), "expected at least one number"));
         }
-        "log_uniform" => {
-            extra(&["factor", "range"])?;
-            let factor = relative("factor", &d.factor)?.map(|f| {
-                let (a, b) = (nominal / f.max(1.0 / f), nominal * f.max(1.0 / f));
-                (a.min(b), a.max(b))
-            });
-            let (lo, hi) = either(
-                factor,
-                &d.range,
-                "`factor` (the nominal value divided or multiplied by it) and `range` ([lo, hi])",
-            )?;
-            if lo <= 0.0 {
-                return Err(Diagnostic::error(format!("`{key}` is log-uniform, so its values must be above 0"))
-                    .at(span(spec), format!("reaches {lo}")));
-            }
-            Distribution::LogUniform { lo, hi }
-        }
-        "normal" => {
-            extra(&["sigma", "spread", "truncate"])?;
-            let sigma = match (&d.sigma, relative("spread", &d.spread)?) {
-                (Some(s), None) => {
-                    let x = num("sigma", s)?;
-                    if x <= 0.0 {
-                        return Err(
-                            Diagnostic::error(format!("`{key}.sigma` must be above 0")).at(span(s), format!("is {x}"))
-                        );
-                    }
-                    x
-                }
-                (None, Some(rel)) => rel * nominal.abs(),
-                _ => {
-                    return Err(Diagnostic::error(format!(
-                        "`{key}` needs exactly one of `sigma` (absolute) and `spread` (sigma relative to the nominal value)"
-                    ))
-                    .at(span(spec), "a `normal` distribution"));
-                }
-            };
-            let truncate = match &d.truncate {
-                None => 3.0,
-                Some(t) => {
-                    let x = num("truncate", t)?;
-                    if x < 0.5 {
-                        return Err(Diagnostic::error(format!("`{key}.truncate` must be at least 0.5 (sigmas)"))
-                            .at(span(t), format!("is {x}"))
-                            .note("a narrower truncation would reject most draws"));
-                    }
-                    x
-                }
-            };
-            Distribution::Normal { mean: nominal, sigma, truncate }
-        }
-        "values" => {
-            extra(&["values"])?;
-            let Some(list) = &d.values else {
-                return Err(Diagnostic::error(format!("`{key}` needs `values`, a list of numbers"))
-                    .at(span(spec), "a `values` distribution"));
-            };
-            if list.get_ref().is_empty() {
-                return Err(Diagnostic::error(format!("`{key}.values` is empty"))
-                    .at(span(list), "expected at least one number"));
-            }
-            Distribution::Values(list.get_ref().iter().map(|v| num("values", v)).collect::<Result<_, _>>()?)
-        }
-        other => {
-            // error: `params.Ja.kind` is `gauss`, not one of ...
-            return Err(Diagnostic::error(format!("`{key}.kind` is `{other}`, not a distribution liectl knows"))
-                .at(span(&d.kind), "unknown kind")
-                .help("the kinds: `uniform`, `normal`, `log_uniform`, `values`"));
-        }
-    };
-    Ok(dist)
+        Ok(Distribution::Values(list.get_ref().iter().map(|v| self.num("values", v)).collect::<Result<_, _>>()?))
+    }
 }
 
 /// The TOML schema, as serde reads it: every value keeps its span.
