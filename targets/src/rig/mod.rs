@@ -24,7 +24,7 @@ pub mod ffi;
 
 use crate::sim;
 use crate::sim::board::{Law, LoopBuffers};
-use crate::sim::figures::{Figures, output_references};
+use crate::sim::figures::{Recorder, output_references};
 use card::{Card, Clock, Counter, Lateness, Output, Wiring};
 use config::Rig;
 use liectl_dsl::Compiled;
@@ -69,14 +69,12 @@ impl Report {
     }
 }
 
-/// The trace of a run, one entry per sample in each column, reserved before it starts.
+/// The trace of a run, one entry per sample in each column, reserved before it starts:
+/// the simulator's columns (the inputs are the commands; the outputs and states are what
+/// the loop measured), and the card's own.
 struct Trace {
-    time: Vec<f64>,
-    references: Vec<Vec<f64>>,
-    outputs: Vec<Vec<f64>>,
-    commands: Vec<Vec<f64>>,
+    record: Recorder,
     codes: Vec<Vec<u32>>,
-    states: Vec<Vec<f64>>,
     status: Vec<Status>,
     lateness: Vec<f64>,
 }
@@ -178,18 +176,12 @@ pub fn run(
         buffers.control(slice_config).map_err(|e| RunError::Message(format!("the loop is refused: {e:?}")))?;
 
     let mut plant = sim::Plant::new(model, &[]);
-    let column = || Vec::with_capacity(rows);
     let mut trace = Trace {
-        time: column(),
-        references: relative_degrees.iter().map(|_| column()).collect(),
-        outputs: relative_degrees.iter().map(|_| column()).collect(),
-        commands: model.inputs.iter().map(|_| column()).collect(),
+        record: Recorder::new(relative_degrees.len(), model.inputs.len(), model.states.len(), rows),
         codes: model.inputs.iter().map(|_| Vec::with_capacity(rows)).collect(),
-        states: model.states.iter().map(|_| column()).collect(),
         status: Vec::with_capacity(rows),
-        lateness: column(),
+        lateness: Vec::with_capacity(rows),
     };
-    let mut figures = Figures::new(relative_degrees.len(), model.inputs.len());
     let mut y_ref = vec![0.0; relative_degrees.len()];
 
     realtime_setup(rig.timing.priority);
@@ -205,22 +197,13 @@ pub fn run(
         }
         let lateness = card.clock.last_lateness();
         let sample = control.step(&mut card, &mut law);
-        trace.time.push(sample.time);
         trace.lateness.push(lateness);
         trace.status.push(sample.status);
         let y = plant.outputs(control.state());
         output_references(control.reference(), &relative_degrees, &mut y_ref);
-        let _ = figures.record(y, &y_ref, control.command(), dt);
-        for (i, (&y, &y_ref)) in y.iter().zip(&y_ref).enumerate() {
-            trace.references[i].push(y_ref);
-            trace.outputs[i].push(y);
-        }
-        for (j, &u) in control.command().iter().enumerate() {
-            trace.commands[j].push(u);
-            trace.codes[j].push(card.codes()[j]);
-        }
-        for (column, &x) in trace.states.iter_mut().zip(control.state()) {
-            column.push(x);
+        let _ = trace.record.record(sample.time, y, &y_ref, control.command(), control.state(), dt);
+        for (codes, &code) in trace.codes.iter_mut().zip(card.codes()) {
+            codes.push(code);
         }
         if sample.tripped {
             break;
@@ -228,9 +211,9 @@ pub fn run(
     }
     // 0 V at once, before anything else (the card's drop writes it again).
     let zeroed = card.write_zero();
-    let (isi, max_abs_error, peak_input) = figures.totals();
+    let (isi, max_abs_error, peak_input) = trace.record.figures.totals();
     let report = Report {
-        samples: trace.time.len(),
+        samples: trace.record.time.len(),
         planned: rows,
         max_abs_error,
         isi,
@@ -497,16 +480,17 @@ fn write_csv(path: &Path, compiled: &Compiled, trace: &Trace, report: &Report) -
     header.push("late_s".into());
     writeln!(out, "{}", header.join(","))?;
     let mut line = String::new();
-    for k in 0..trace.time.len() {
+    let record = &trace.record;
+    for k in 0..record.time.len() {
         line.clear();
-        let _ = write!(line, "{}", trace.time[k]);
-        for (r, y) in trace.references.iter().zip(&trace.outputs) {
+        let _ = write!(line, "{}", record.time[k]);
+        for (r, y) in record.references.iter().zip(&record.outputs) {
             let _ = write!(line, ",{},{}", r[k], y[k]);
         }
-        for (u, c) in trace.commands.iter().zip(&trace.codes) {
+        for (u, c) in record.inputs.iter().zip(&trace.codes) {
             let _ = write!(line, ",{},{}", u[k], c[k]);
         }
-        for x in &trace.states {
+        for x in &record.states {
             let _ = write!(line, ",{}", x[k]);
         }
         let status = if trace.status[k].is_empty() {

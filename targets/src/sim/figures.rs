@@ -1,7 +1,59 @@
-//! The figures of a run, kept as it goes, by the simulator and the rig alike: each
-//! output's ISI (eq. 20) and largest |y - y*|, each input's peak |u|.
+//! What a run records, the simulator's and the rig's alike: one entry per sample of the
+//! time, each output's reference and value, each input, each state and the running ISI
+//! ([`Recorder`]), and the figures kept as it goes ([`Figures`]: each output's ISI (eq. 20)
+//! and largest |y - y*|, each input's peak |u|).
 
 use liectl_runtime::{Isi, Status};
+
+/// The columns of a run, reserved before it starts, and its figures.
+#[derive(Clone, Debug)]
+pub struct Recorder {
+    pub time: Vec<f64>,
+    /// `references[i]` is output `i`'s `y*`; `outputs[i]` its `y`.
+    pub references: Vec<Vec<f64>>,
+    pub outputs: Vec<Vec<f64>>,
+    pub inputs: Vec<Vec<f64>>,
+    pub states: Vec<Vec<f64>>,
+    /// The running ISI, summed over the outputs.
+    pub isi: Vec<f64>,
+    pub figures: Figures,
+}
+
+impl Recorder {
+    /// Room for `rows` samples of `outputs` outputs, `inputs` inputs and `states` states.
+    pub fn new(outputs: usize, inputs: usize, states: usize, rows: usize) -> Recorder {
+        let column = || Vec::with_capacity(rows);
+        let columns = |n: usize| (0..n).map(|_| column()).collect();
+        Recorder {
+            time: column(),
+            references: columns(outputs),
+            outputs: columns(outputs),
+            inputs: columns(inputs),
+            states: columns(states),
+            isi: column(),
+            figures: Figures::new(outputs, inputs),
+        }
+    }
+
+    /// One sample at `t`, `dt` after the previous: the outputs `y` against `y_ref`, the
+    /// inputs `u`, the state `x`. Returns the ISI's flags.
+    pub fn record(&mut self, t: f64, y: &[f64], y_ref: &[f64], u: &[f64], x: &[f64], dt: f64) -> Status {
+        let (isi, status) = self.figures.record(y, y_ref, u, dt);
+        self.time.push(t);
+        for ((refs, ys), (&yi, &ri)) in self.references.iter_mut().zip(&mut self.outputs).zip(y.iter().zip(y_ref)) {
+            refs.push(ri);
+            ys.push(yi);
+        }
+        for (column, &v) in self.inputs.iter_mut().zip(u) {
+            column.push(v);
+        }
+        for (column, &v) in self.states.iter_mut().zip(x) {
+            column.push(v);
+        }
+        self.isi.push(isi);
+        status
+    }
+}
 
 /// The running figures of one run.
 #[derive(Clone, Debug)]

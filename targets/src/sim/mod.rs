@@ -17,7 +17,8 @@
 //!   [`controllers_for`], which makes the model's synthesized controllers.
 //! - [`run`]: the sampled loop ([`Simulation::run`]) producing a [`Trace`] and its
 //!   [`Summary`] (ISI, largest error, peak input, status flags, the fault that tripped
-//!   the loop), the figures kept by [`figures`] as the rig keeps them.
+//!   the loop), its columns and figures recorded by [`figures::Recorder`], the rig's
+//!   recorder too.
 //! - [`report`]: the CSV, the JSON summary and the comparison table; [`plot`]: the
 //!   paper's figure set as SVG or PNG.
 //! - [`perturb`]: a scenario changed as one run of a robustness sweep changes it (plant

@@ -20,7 +20,7 @@
 use super::SimError;
 use super::board::{Law, LoopBuffers, SimBoard, Wiring};
 use super::controller::SimController;
-use super::figures::{Figures, output_references};
+use super::figures::{Recorder, output_references};
 use super::plant::Plant;
 use super::scenario::{self, MAX_MOVES, Scenario};
 use liectl_dsl::Analyzed;
@@ -515,7 +515,10 @@ struct Lane<'c> {
     wiring: &'c Wiring,
     control: SliceLoop<'c, f64, MAX_MOVES>,
     law: Law<'c>,
-    trace: Trace,
+    record: Recorder,
+    /// The controller's logged signals, by name.
+    log: Vec<(String, Vec<f64>)>,
+    summary: Summary,
     /// The plant's state (plant order).
     x: Vec<f64>,
     /// The same, in the controller model's order.
@@ -526,7 +529,6 @@ struct Lane<'c> {
     /// Each output's `y` and `y*` at the sample.
     y: Vec<f64>,
     y_ref: Vec<f64>,
-    figures: Figures,
     /// The scenario's measurement noise: its standard deviation and its sequence.
     noise: Option<(f64, ChaCha8Rng)>,
     saturated: Vec<usize>,
@@ -545,28 +547,18 @@ impl<'c> Lane<'c> {
         let sc = &sim.scenario;
         let rows = sc.samples + 1;
         let (n_in, n_out) = (sim.input_map.len(), sim.output_map.len());
-        let column = || Vec::with_capacity(rows);
-        let trace = Trace {
+        let record = Recorder::new(n_out, n_in, sim.plant.states(), rows);
+        let summary = Summary {
             controller: controller.name().to_string(),
-            time: column(),
-            references: (0..n_out).map(|_| column()).collect(),
-            outputs: (0..n_out).map(|_| column()).collect(),
-            inputs: (0..n_in).map(|_| column()).collect(),
-            states: (0..sim.plant.states()).map(|_| column()).collect(),
-            isi: column(),
-            log: Vec::new(),
-            summary: Summary {
-                controller: controller.name().to_string(),
-                isi: 0.0,
-                max_abs_error: 0.0,
-                peak_input: 0.0,
-                status: Vec::new(),
-                diverged_at: None,
-                out_of_range: None,
-                fault: None,
-                outputs: Vec::new(),
-                inputs: Vec::new(),
-            },
+            isi: 0.0,
+            max_abs_error: 0.0,
+            peak_input: 0.0,
+            status: Vec::new(),
+            diverged_at: None,
+            out_of_range: None,
+            fault: None,
+            outputs: Vec::new(),
+            inputs: Vec::new(),
         };
         let x = sc.initial.clone();
         let x_true: Vec<f64> = sim.state_map.iter().map(|&p| x[p]).collect();
@@ -583,14 +575,15 @@ impl<'c> Lane<'c> {
             wiring,
             control,
             law,
-            trace,
+            record,
+            log: Vec::new(),
+            summary,
             x,
             x_true,
             u_applied,
             u_plant: vec![0.0; sim.plant.inputs()],
             y: vec![0.0; n_out],
             y_ref: vec![0.0; n_out],
-            figures: Figures::new(n_out, n_in),
             noise: sc.noise.map(|n| (n.std, ChaCha8Rng::seed_from_u64(n.seed))),
             saturated: vec![0; n_in],
             status: Status::empty(),
@@ -622,43 +615,27 @@ impl<'c> Lane<'c> {
             self.saturated[j] += usize::from(!sample.tripped && self.wiring.saturates(j, self.law.commanded[j]));
             self.u_plant[sim.input_map[j]] = applied;
         }
-        let trace = &mut self.trace;
         let log = self.law.controller.log();
         if k == 0 {
             let rows = sc.samples + 1;
-            trace.log = log.iter().map(|(name, _)| (name.to_string(), Vec::with_capacity(rows))).collect();
+            self.log = log.iter().map(|(name, _)| (name.to_string(), Vec::with_capacity(rows))).collect();
         }
-        for ((_, values), (_, v)) in trace.log.iter_mut().zip(log) {
+        for ((_, values), (_, v)) in self.log.iter_mut().zip(log) {
             values.push(*v);
         }
-
-        // Record the sample.
-        trace.time.push(t);
         let y = self.plant.outputs(&self.x);
         for (yi, &o) in self.y.iter_mut().zip(&sim.output_map) {
             *yi = y[o];
         }
         output_references(self.control.reference(), &sim.relative_degrees, &mut self.y_ref);
-        let (isi_total, s) = self.figures.record(&self.y, &self.y_ref, &self.u_applied, dt);
-        self.status |= s;
-        for (i, (&yi, &y_ref)) in self.y.iter().zip(&self.y_ref).enumerate() {
-            trace.references[i].push(y_ref);
-            trace.outputs[i].push(yi);
-        }
-        trace.isi.push(isi_total);
-        for (column, &u) in trace.inputs.iter_mut().zip(&self.u_applied) {
-            column.push(u);
-        }
-        for (column, &v) in trace.states.iter_mut().zip(&self.x) {
-            column.push(v);
-        }
+        self.status |= self.record.record(t, &self.y, &self.y_ref, &self.u_applied, &self.x, dt);
     }
 
     /// Flags `OUT_OF_RANGE` and records where, the first time a plant state at `t` is
     /// outside its declared range.
     fn check_ranges(&mut self, t: f64) {
         let sim = self.sim;
-        if self.trace.summary.out_of_range.is_some() {
+        if self.summary.out_of_range.is_some() {
             return;
         }
         let outside =
@@ -666,7 +643,7 @@ impl<'c> Lane<'c> {
         if let Some(i) = outside {
             let (lo, hi) = sim.state_ranges[i].unwrap_or_default();
             let exit = RangeExit { state: sim.state_names[i].clone(), time: t, value: self.x[i], range: [lo, hi] };
-            self.trace.summary.out_of_range = Some(exit);
+            self.summary.out_of_range = Some(exit);
             self.status |= Status::OUT_OF_RANGE;
         }
     }
@@ -675,7 +652,7 @@ impl<'c> Lane<'c> {
     /// diverged at `t`.
     fn advanced(&mut self, t: f64) {
         if !self.x.iter().all(|v| v.is_finite()) {
-            self.trace.summary.diverged_at = Some(t);
+            self.summary.diverged_at = Some(t);
             self.status |= Status::NON_FINITE;
             self.stopped = true;
         }
@@ -684,8 +661,9 @@ impl<'c> Lane<'c> {
     /// The trace, with its summary.
     fn finish(self) -> Trace {
         let sim = self.sim;
-        let mut trace = self.trace;
-        let s = &mut trace.summary;
+        let record = self.record;
+        let figures = &record.figures;
+        let mut s = self.summary;
         s.fault = self.control.fault().map(|fault| Trip {
             time: fault.time,
             reason: self.wiring.fault_text(fault.reason),
@@ -694,20 +672,30 @@ impl<'c> Lane<'c> {
         s.outputs = (0..sim.output_map.len())
             .map(|i| OutputSummary {
                 name: sim.output_names[i].clone(),
-                isi: self.figures.isi(i),
-                max_abs_error: self.figures.max_error(i),
+                isi: figures.isi(i),
+                max_abs_error: figures.max_error(i),
             })
             .collect();
         s.inputs = (0..sim.input_map.len())
             .map(|j| InputSummary {
                 name: sim.input_names[j].clone(),
-                peak: self.figures.peak(j),
+                peak: figures.peak(j),
                 saturated_samples: self.saturated[j],
             })
             .collect();
-        (s.isi, s.max_abs_error, s.peak_input) = self.figures.totals();
+        (s.isi, s.max_abs_error, s.peak_input) = figures.totals();
         s.status = self.status.names().collect();
-        trace
+        Trace {
+            controller: s.controller.clone(),
+            time: record.time,
+            references: record.references,
+            outputs: record.outputs,
+            inputs: record.inputs,
+            states: record.states,
+            isi: record.isi,
+            log: self.log,
+            summary: s,
+        }
     }
 }
 
