@@ -90,23 +90,7 @@ pub fn run(
 ) -> Result<Report, RunError> {
     let model = &compiled.analyzed.model;
     let scenario = &simulation.scenario;
-    if simulation.plant_name != model.name || scenario.initial.len() != model.states.len() {
-        return Err(RunError::Message(format!(
-            "the scenario simulates another plant (`{}`, its `plant.model`); on a rig the plant is the hardware: use a scenario without `plant.model`",
-            simulation.plant_name
-        )));
-    }
-    if !scenario.disturbances.is_empty() || !scenario.plant_params.is_empty() {
-        eprintln!("note: the scenario's disturbances and plant parameters are the simulator's; the rig ignores them");
-    }
-    let sensors = match &scenario.sensing {
-        sim::scenario::Sensing::Encoders(list) => list,
-        sim::scenario::Sensing::Ideal => {
-            return Err(RunError::Message(
-                "the scenario's sensing is ideal; on a rig the controller sees what the encoders read: give the scenario `[sensing] kind = \"encoders\"` and a `[[sensing.encoders]]` per encoder (docs/scenarios.md)".into(),
-            ));
-        }
-    };
+    let sensors = rig_sensors(compiled, simulation)?;
     let mut made = sim::controllers_for(compiled, &[controller.to_string()]).map_err(RunError::Message)?;
     let interpreted = made.first_mut().ok_or_else(|| RunError::Message(format!("no controller `{controller}`")))?;
 
@@ -117,43 +101,9 @@ pub fn run(
             ffi::LIBRARY_VARIABLE
         ))
     })?;
-    let device = comedi.open(&rig.device).map_err(|e| {
-        RunError::Message(format!(
-            "cannot open the comedi device `{}`: {e}\n  check that the card's driver is loaded (`modprobe s626`; `dmesg` shows it attach), that `{}` exists and this user may read and write it (the `iocard` group, or a udev rule), and the `device` in `{}`",
-            rig.device.display(),
-            rig.device.display(),
-            rig.file.name
-        ))
-    })?;
-    let driver = device.driver_name();
-    let board = device.board_name();
-    let find = |kind: ffi::SubdeviceKind, key| {
-        device.find_subdevice(kind).ok_or_else(|| {
-            RunError::Files(rig.error(
-                key,
-                format!("the card `{board}` (driver `{driver}`) has no {} subdevice", kind.describe()),
-                "this device",
-            ))
-        })
-    };
-    let counter_subdevice = find(ffi::SubdeviceKind::Counter, rig.device_key)?;
-    let output_subdevice = find(ffi::SubdeviceKind::AnalogOutput, rig.device_key)?;
-
-    let Counters { channels, counters, maxdata: counter_max } =
-        wire_counters(&device, counter_subdevice, rig, model, sensors, scenario)?;
-    let (outputs, limits) = wire_outputs(&comedi, &device, output_subdevice, rig, scenario)?;
-    let counter_bits = 32 - counter_max.leading_zeros();
-
+    let (mut card, channels, limits) = open_card(&comedi, rig, model, sensors, scenario)?;
     let rows = scenario.samples + 1;
     let dt = scenario.sample_time;
-    let clock = Clock::new(dt, rows, rig.timing.max_missed_periods);
-    let wiring = Wiring { counter_subdevice, counters, counter_mask: counter_max, output_subdevice, outputs };
-    let mut card = Card::new(&comedi, device, wiring, clock)
-        .map_err(|e| RunError::Message(format!("cannot set up the card `{board}`: {e}")))?;
-    eprintln!(
-        "card: `{board}` (driver `{driver}`) on `{}`: counters on subdevice {counter_subdevice} ({counter_bits}-bit), analog outputs on subdevice {output_subdevice}",
-        rig.device.display()
-    );
 
     // The loop: the runtime's, over storage allocated here, once.
     // The card reports DEADLINE_MISSED only for a stall longer than the rig allows.
@@ -234,6 +184,81 @@ pub fn run(
             .map_err(|e| RunError::Message(format!("cannot write `{}`: {e}", path.display())))?;
     }
     Ok(report)
+}
+
+/// The scenario's encoders, or why the scenario cannot run on a rig (another plant, ideal
+/// sensing); a note where the rig ignores what the scenario says.
+fn rig_sensors<'s>(
+    compiled: &Compiled,
+    simulation: &'s sim::Simulation,
+) -> Result<&'s [sim::scenario::EncoderSensor], RunError> {
+    let model = &compiled.analyzed.model;
+    let scenario = &simulation.scenario;
+    if simulation.plant_name != model.name || scenario.initial.len() != model.states.len() {
+        return Err(RunError::Message(format!(
+            "the scenario simulates another plant (`{}`, its `plant.model`); on a rig the plant is the hardware: use a scenario without `plant.model`",
+            simulation.plant_name
+        )));
+    }
+    if !scenario.disturbances.is_empty() || !scenario.plant_params.is_empty() {
+        eprintln!("note: the scenario's disturbances and plant parameters are the simulator's; the rig ignores them");
+    }
+    match &scenario.sensing {
+        sim::scenario::Sensing::Encoders(list) => Ok(list),
+        sim::scenario::Sensing::Ideal => Err(RunError::Message(
+            "the scenario's sensing is ideal; on a rig the controller sees what the encoders read: give the scenario `[sensing] kind = \"encoders\"` and a `[[sensing.encoders]]` per encoder (docs/scenarios.md)".into(),
+        )),
+    }
+}
+
+/// A card ready to run, with the loop's encoder channels and each input's limits.
+type OpenCard<'c> = (Card<'c>, Vec<EncoderChannel<f64>>, Vec<Limits<f64>>);
+
+/// The card behind `rig.device`, its subdevices found by type and wired to the scenario's
+/// encoders and the model's inputs: the card, the loop's encoder channels and each input's
+/// limits.
+fn open_card<'c>(
+    comedi: &'c ffi::Comedi,
+    rig: &Rig,
+    model: &liectl_dsl::model::Model,
+    sensors: &[sim::scenario::EncoderSensor],
+    scenario: &sim::scenario::Scenario,
+) -> Result<OpenCard<'c>, RunError> {
+    let device = comedi.open(&rig.device).map_err(|e| {
+        RunError::Message(format!(
+            "cannot open the comedi device `{}`: {e}\n  check that the card's driver is loaded (`modprobe s626`; `dmesg` shows it attach), that `{}` exists and this user may read and write it (the `iocard` group, or a udev rule), and the `device` in `{}`",
+            rig.device.display(),
+            rig.device.display(),
+            rig.file.name
+        ))
+    })?;
+    let driver = device.driver_name();
+    let board = device.board_name();
+    let find = |kind: ffi::SubdeviceKind, key| {
+        device.find_subdevice(kind).ok_or_else(|| {
+            RunError::Files(rig.error(
+                key,
+                format!("the card `{board}` (driver `{driver}`) has no {} subdevice", kind.describe()),
+                "this device",
+            ))
+        })
+    };
+    let counter_subdevice = find(ffi::SubdeviceKind::Counter, rig.device_key)?;
+    let output_subdevice = find(ffi::SubdeviceKind::AnalogOutput, rig.device_key)?;
+
+    let Counters { channels, counters, maxdata: counter_max } =
+        wire_counters(&device, counter_subdevice, rig, model, sensors, scenario)?;
+    let (outputs, limits) = wire_outputs(comedi, &device, output_subdevice, rig, scenario)?;
+    let counter_bits = 32 - counter_max.leading_zeros();
+    let clock = Clock::new(scenario.sample_time, scenario.samples + 1, rig.timing.max_missed_periods);
+    let wiring = Wiring { counter_subdevice, counters, counter_mask: counter_max, output_subdevice, outputs };
+    let card = Card::new(comedi, device, wiring, clock)
+        .map_err(|e| RunError::Message(format!("cannot set up the card `{board}`: {e}")))?;
+    eprintln!(
+        "card: `{board}` (driver `{driver}`) on `{}`: counters on subdevice {counter_subdevice} ({counter_bits}-bit), analog outputs on subdevice {output_subdevice}",
+        rig.device.display()
+    );
+    Ok((card, channels, limits))
 }
 
 /// SCHED_FIFO and locked memory when this process may have them; says so when not.
