@@ -36,6 +36,7 @@ pub mod source;
 pub mod sym;
 pub mod syntax;
 pub mod synth;
+pub mod trim;
 pub mod zero_dynamics;
 mod zero_test;
 

@@ -2,8 +2,10 @@
 
 use liectl_dsl::Analyzed;
 use liectl_dsl::lie::{BoxSource, Singularity};
+use liectl_dsl::model::Model;
 use liectl_dsl::sym::ExprId;
 use serde::Serialize;
+use std::fmt::Write as _;
 
 /// The values to evaluate the Lie derivatives at (`--at`), after parsing.
 #[derive(Clone, Debug, Default)]
@@ -53,6 +55,9 @@ pub struct Report {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub phases: Option<Vec<PhaseEntry>>,
     pub singularity: String,
+    /// `--trim`: the equilibrium found, or why none was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trim: Option<TrimReport>,
     pub sizes: Vec<SizeEntry>,
     pub controllers: Vec<ControllerEntry>,
     /// With `--explain`: the state equations, and what a `lagrangian` block derived.
@@ -424,6 +429,7 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>, ex
             .collect(),
         phases: None,
         singularity: singularity_text(analyzed),
+        trim: None,
         sizes,
         explain: explain.then(|| self::explain(analyzed, &text)),
     }
@@ -600,6 +606,9 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
             let _ = writeln!(out, "  {}: {}", l.phase, l.note);
         }
     }
+    if let Some(trim) = &report.trim {
+        render_trim(&mut out, trim);
+    }
     if let Some(phases) = &report.phases {
         let _ = writeln!(out, "\ntimings (the arena's size after each phase):");
         let width = phases.iter().map(|p| p.phase.len()).max().unwrap_or(0);
@@ -610,6 +619,113 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
         let _ = writeln!(out, "  {:<width$}  {total:>9.3} ms", "total");
     }
     out
+}
+
+/// The equilibrium `--trim` found (`liectl_dsl::trim`), or why none was.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TrimReport {
+    /// The states and inputs held, by name.
+    pub held: Vec<String>,
+    /// Each state's value there, then each input's (None where no equilibrium was found).
+    pub state: Option<Vec<(String, f64)>>,
+    pub input: Option<Vec<(String, f64)>>,
+    /// The largest |f(x) + g(x) u| there.
+    pub residual: Option<f64>,
+    pub iterations: Option<usize>,
+    /// The eigenvalues `[re, im]` of ∂(f + g u)/∂x there.
+    pub eigenvalues: Option<Vec<[f64; 2]>>,
+    /// Why no equilibrium was found.
+    pub error: Option<String>,
+}
+
+/// What `--trim NAME=VALUE,...` holds: one entry per state, then per input (None: free),
+/// or the error naming what the model does not have.
+pub fn trim_hold(model: &Model, pairs: &[(String, f64)]) -> Result<Vec<Option<f64>>, String> {
+    let names: Vec<&str> = model.states.iter().chain(&model.inputs).map(|v| v.name.as_str()).collect();
+    let mut held = vec![None; names.len()];
+    for (name, v) in pairs {
+        let Some(k) = names.iter().position(|n| n == name) else {
+            return Err(format!(
+                "`{name}` is not a state or an input of `{}` (they are: {})",
+                model.name,
+                names.join(", ")
+            ));
+        };
+        held[k] = Some(*v);
+    }
+    Ok(held)
+}
+
+/// The equilibrium nearest the operating point (the `operating` line, or 0; inputs from
+/// 0) with `held` states and inputs at their values.
+pub fn trim(model: &mut Model, values: &[f64], held: &[Option<f64>]) -> TrimReport {
+    let n = model.states.len();
+    let mut state = model.operating_state(values);
+    let mut input = vec![0.0; model.inputs.len()];
+    for (k, h) in held.iter().enumerate() {
+        if let Some(v) = *h {
+            if k < n { state[k] = v } else { input[k - n] = v }
+        }
+    }
+    let fixed: Vec<bool> = held.iter().map(Option::is_some).collect();
+    let names: Vec<String> = model.states.iter().chain(&model.inputs).map(|v| v.name.clone()).collect();
+    let held_names = names.iter().zip(held).filter(|(_, h)| h.is_some()).map(|(n, _)| n.clone()).collect();
+    let named = |values: &[f64], names: &[String]| names.iter().cloned().zip(values.iter().copied()).collect();
+    match liectl_dsl::trim::trim(model, values, &state, &input, &fixed) {
+        Ok(t) => TrimReport {
+            held: held_names,
+            state: Some(named(&t.state, &names[..n])),
+            input: Some(named(&t.input, &names[n..])),
+            residual: Some(t.residual),
+            iterations: Some(t.iterations),
+            eigenvalues: t.eigenvalues.map(|v| v.iter().map(|&(re, im)| [re, im]).collect()),
+            error: None,
+        },
+        Err(e) => TrimReport {
+            held: held_names,
+            state: None,
+            input: None,
+            residual: None,
+            iterations: None,
+            eigenvalues: None,
+            error: Some(e.to_string()),
+        },
+    }
+}
+
+fn render_trim(out: &mut String, trim: &TrimReport) {
+    let held = if trim.held.is_empty() { "nothing held".to_string() } else { format!("{} held", trim.held.join(", ")) };
+    let _ = writeln!(out, "\ntrim (the equilibrium nearest the operating point, {held}):");
+    let list = |v: &[(String, f64)]| v.iter().map(|(n, x)| format!("{n} = {x:.6}")).collect::<Vec<_>>().join(", ");
+    match (&trim.state, &trim.input, &trim.error) {
+        (Some(state), Some(input), _) => {
+            let _ = writeln!(out, "  state: {}", list(state));
+            if !input.is_empty() {
+                let _ = writeln!(out, "  input: {}", list(input));
+            }
+            let _ = writeln!(
+                out,
+                "  residual: max |f(x) + g(x) u| = {:.2e} after {} Newton steps",
+                trim.residual.unwrap_or(f64::NAN),
+                trim.iterations.unwrap_or(0)
+            );
+            let eigenvalues = match &trim.eigenvalues {
+                Some(v) => v.iter().map(|&[re, im]| complex_text(re, im)).collect::<Vec<_>>().join(", "),
+                None => "(the decomposition did not converge)".to_string(),
+            };
+            let _ = writeln!(out, "  linearization d(f + g u)/dx there, eigenvalues: {eigenvalues}");
+        }
+        (_, _, Some(e)) => {
+            let _ = writeln!(out, "  {e}");
+        }
+        _ => {}
+    }
+}
+
+/// `-3`, `-0.5 ± 2i` style, as the rest of the report writes eigenvalues.
+fn complex_text(re: f64, im: f64) -> String {
+    let g = |v: f64| format!("{}", (v * 1e6).round() / 1e6);
+    if im == 0.0 { g(re) } else { format!("{} {} {}i", g(re), if im < 0.0 { "-" } else { "+" }, g(im.abs())) }
 }
 
 /// `L_f^k` as written in the report (`L_f` for k = 1).

@@ -23,26 +23,8 @@ enum Command {
     Inspect {
         /// The `.lie` model file.
         model: PathBuf,
-        /// Print JSON instead of the readable report.
-        #[arg(long)]
-        json: bool,
-        /// Evaluate at this state: NAME=VALUE,... (states not named are 0).
-        #[arg(long, value_name = "NAME=VALUE,...")]
-        at: Option<String>,
-        /// Override parameters: NAME=VALUE,...
-        #[arg(long, value_name = "NAME=VALUE,...")]
-        param: Option<String>,
-        /// Search for singularities over these state intervals: NAME=LO:HI,...
-        #[arg(long = "box", value_name = "NAME=LO:HI,...")]
-        search_box: Option<String>,
-        /// Also print the state equations and, for a Lagrangian model, the derived
-        /// equations of motion (mass matrix, determinant, accelerations).
-        #[arg(long)]
-        explain: bool,
-        /// Also print what each phase took: its time, and the symbolic arena's size after
-        /// it (its peak: nodes are only ever added).
-        #[arg(long)]
-        timings: bool,
+        #[command(flatten)]
+        args: InspectArgs,
     },
     /// Simulate a model's controllers on a scenario: CSV, JSON or table, and plots.
     Sim {
@@ -151,6 +133,36 @@ enum SweepCommand {
     },
 }
 
+/// `liectl inspect`'s options.
+#[derive(clap::Args, Debug)]
+struct InspectArgs {
+    /// Print JSON instead of the readable report.
+    #[arg(long)]
+    json: bool,
+    /// Evaluate at this state: NAME=VALUE,... (states not named are 0).
+    #[arg(long, value_name = "NAME=VALUE,...")]
+    at: Option<String>,
+    /// Override parameters: NAME=VALUE,...
+    #[arg(long, value_name = "NAME=VALUE,...")]
+    param: Option<String>,
+    /// Search for singularities over these state intervals: NAME=LO:HI,...
+    #[arg(long = "box", value_name = "NAME=LO:HI,...")]
+    search_box: Option<String>,
+    /// Also print the state equations and, for a Lagrangian model, the derived
+    /// equations of motion (mass matrix, determinant, accelerations).
+    #[arg(long)]
+    explain: bool,
+    /// Also print what each phase took: its time, and the symbolic arena's size after
+    /// it (its peak: nodes are only ever added).
+    #[arg(long)]
+    timings: bool,
+    /// Find the equilibrium nearest the operating point with these states and inputs held
+    /// (the others free): NAME=VALUE,... (`--trim ''` holds none). Prints it, the input
+    /// that holds it, the residual and the linearization's eigenvalues.
+    #[arg(long, value_name = "NAME=VALUE,...")]
+    trim: Option<String>,
+}
+
 /// What `liectl sim` may change in the scenario, as one run of a sweep changes it; the
 /// controllers keep their model's values.
 #[derive(clap::Args, Debug)]
@@ -209,9 +221,7 @@ const INVALID_MODEL: u8 = 1;
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Inspect { model, json, at, param, search_box, explain, timings } => {
-            inspect_command(&model, json, at, param, search_box, explain, timings)
-        }
+        Command::Inspect { model, args } => inspect_command(&model, args),
         Command::Sim { model, controller, scenario, csv, plot, json, perturb } => {
             let outputs = SimOutputs { csv: csv.as_deref(), plot: plot.as_deref(), json };
             sim_command(&model, &controller, &scenario, outputs, &perturb)
@@ -409,15 +419,8 @@ fn intervals(text: &str) -> Result<Vec<(String, f64, f64)>, String> {
         .collect()
 }
 
-fn inspect_command(
-    path: &Path,
-    json: bool,
-    at: Option<String>,
-    param: Option<String>,
-    search_box: Option<String>,
-    explain: bool,
-    timings: bool,
-) -> ExitCode {
+fn inspect_command(path: &Path, args: InspectArgs) -> ExitCode {
+    let InspectArgs { json, at, param, search_box, explain, timings, trim } = args;
     let file = match read_source(path) {
         Ok(f) => f,
         Err(code) => return code,
@@ -426,9 +429,10 @@ fn inspect_command(
         let at = at.as_deref().map(|t| assignments(t, "--at")).transpose()?;
         let params = param.as_deref().map(|t| assignments(t, "--param")).transpose()?.unwrap_or_default();
         let search_box = search_box.as_deref().map(intervals).transpose()?.unwrap_or_default();
-        Ok((at, params, search_box))
+        let trim = trim.as_deref().map(|t| assignments(t, "--trim")).transpose()?;
+        Ok((at, params, search_box, trim))
     })();
-    let (at, params, search_box) = match parsed {
+    let (at, params, search_box, trim) = match parsed {
         Ok(v) => v,
         Err(e) => return usage_error(e),
     };
@@ -485,8 +489,15 @@ fn inspect_command(
         }
     };
     let values = lie::symbol_values(model, &options);
+    let held = match trim.as_deref().map(|pairs| inspect::trim_hold(model, pairs)).transpose() {
+        Ok(h) => h,
+        Err(e) => return usage_error(format_args!("--trim: {e}")),
+    };
     let start = std::time::Instant::now();
     let mut report = inspect::report(&mut analyzed, &values, at.as_ref(), explain);
+    if let Some(held) = &held {
+        report.trim = Some(inspect::trim(&mut analyzed.model, &values, held));
+    }
     analyzed.phases.record("the report (display forms, printing)", start, analyzed.model.exprs.len());
     if timings {
         report.phases = Some(inspect::phases(&analyzed.phases));

@@ -369,3 +369,33 @@ fn an_emit_that_fails_leaves_no_folder() {
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(!dir.exists(), "`{}` was left behind", dir.display());
 }
+
+/// `inspect --trim`: the paper arm held at theta1 = pi/2 rests with its velocities 0 and
+/// the spring wound against gravity, ks theta2 = -(m g0 l / 2) sin(theta1 + theta2) (the
+/// model's equations at rest, solved here by fixed-point iteration); a name the model
+/// does not have is a usage error.
+#[test]
+fn trim_finds_the_equilibrium_with_the_held_states() {
+    let model = example("flexible_joint.lie");
+    let path = model.to_str().unwrap();
+    let v = json(&["inspect", path, "--json", "--trim", "theta1=pi/2"]);
+    let trim = &v["trim"];
+    assert_eq!(trim["held"], serde_json::json!(["theta1"]));
+    let state: Vec<f64> = trim["state"].as_array().unwrap().iter().map(|p| p[1].as_f64().unwrap()).collect();
+    assert!((state[0] - std::f64::consts::FRAC_PI_2).abs() < 1e-15, "{trim}");
+    let (m, l, g0, ks) = (0.1633, 0.5, 9.81, 4.0);
+    let mut theta2 = 0.0f64;
+    for _ in 0..100 {
+        theta2 = -(m * g0 * l / 2.0) * (std::f64::consts::FRAC_PI_2 + theta2).sin() / ks;
+    }
+    assert!((state[2] - theta2).abs() < 1e-12, "{trim} against {theta2}");
+    assert!(state[1].abs() < 1e-12 && state[3].abs() < 1e-12, "{trim}");
+    assert!(trim["residual"].as_f64().unwrap() < 1e-12, "{trim}");
+    let text = String::from_utf8(liectl(&["inspect", path, "--trim", "theta1=pi/2"]).stdout).unwrap();
+    assert!(text.contains("trim (the equilibrium nearest the operating point, theta1 held):"), "{text}");
+    assert!(text.contains("residual: max |f(x) + g(x) u| ="), "{text}");
+    let out = liectl(&["inspect", path, "--trim", "theta9=1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("--trim: `theta9` is not a state or an input of `flexible_joint`"), "{stderr}");
+}
