@@ -296,12 +296,26 @@ fn lie_derivative_as_built(exprs: &mut Exprs, phi: ExprId, field: &[ExprId], sta
 
 /// `f` and `g` as the controllers see them: with every disturbance at zero.
 pub fn nominal_fields(model: &mut Model) -> (Vec<ExprId>, Vec<Vec<ExprId>>) {
-    let zero = model.exprs.zero();
-    let at_zero: std::collections::HashMap<SymbolId, ExprId> =
-        model.disturbances.iter().map(|d| (d.symbol, zero)).collect();
-    let f = model.f.iter().map(|&e| model.exprs.substitute(e, &at_zero)).collect();
-    let g = model.g.iter().map(|gj| gj.iter().map(|&e| model.exprs.substitute(e, &at_zero)).collect()).collect();
+    let fields = model_fields(model);
+    nominal_fields_in(&mut model.exprs, fields)
+}
+
+/// [`nominal_fields`] of `model`'s fields (`f`, `g` and the disturbances' symbols),
+/// built in `exprs` (the model's arena or a copy of it).
+pub fn nominal_fields_in(exprs: &mut Exprs, (f, g, disturbances): ModelFields) -> (Vec<ExprId>, Vec<Vec<ExprId>>) {
+    let zero = exprs.zero();
+    let at_zero: std::collections::HashMap<SymbolId, ExprId> = disturbances.iter().map(|&d| (d, zero)).collect();
+    let f = f.iter().map(|&e| exprs.substitute(e, &at_zero)).collect();
+    let g = g.iter().map(|gj| gj.iter().map(|&e| exprs.substitute(e, &at_zero)).collect()).collect();
     (f, g)
+}
+
+/// A model's `f`, `g` and disturbance symbols, apart from its arena.
+pub type ModelFields = (Vec<ExprId>, Vec<Vec<ExprId>>, Vec<SymbolId>);
+
+/// [`ModelFields`] of `model`.
+pub fn model_fields(model: &Model) -> ModelFields {
+    (model.f.clone(), model.g.clone(), model.disturbances.iter().map(|d| d.symbol).collect())
 }
 
 #[allow(clippy::too_many_arguments)]

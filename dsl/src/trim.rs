@@ -73,16 +73,11 @@ pub const MAX_STEPS: usize = 100;
 
 /// The equilibrium nearest `state` and `input` (one value per state and per input) of
 /// `model`, with the unknowns `fixed[k]` held (the states first, then the inputs);
-/// `values` gives every symbol's value (the parameters'). `model`'s arena gains the
-/// partial derivatives.
-pub fn trim(
-    model: &mut Model,
-    values: &[f64],
-    state: &[f64],
-    input: &[f64],
-    fixed: &[bool],
-) -> Result<Trim, TrimError> {
-    let (f, g) = crate::lie::nominal_fields(model);
+/// `values` gives every symbol's value (the parameters'). The partial derivatives are
+/// built in a copy of the model's arena.
+pub fn trim(model: &Model, values: &[f64], state: &[f64], input: &[f64], fixed: &[bool]) -> Result<Trim, TrimError> {
+    let mut exprs = model.exprs.clone();
+    let (f, g) = crate::lie::nominal_fields_in(&mut exprs, crate::lie::model_fields(model));
     let unknowns: Vec<SymbolId> = model.state_symbols().into_iter().chain(model.input_symbols()).collect();
     let (n, m) = (f.len(), g.len());
     // F_i = f_i + sum_l g_l,i u_l, and its partial derivatives by every unknown.
@@ -90,20 +85,20 @@ pub fn trim(
         .map(|i| {
             let mut terms = vec![f[i]];
             for (l, gl) in g.iter().enumerate() {
-                let u = model.exprs.sym(unknowns[n + l]);
-                terms.push(model.exprs.mul2(gl[i], u));
+                let u = exprs.sym(unknowns[n + l]);
+                terms.push(exprs.mul2(gl[i], u));
             }
-            model.exprs.add(&terms)
+            exprs.add(&terms)
         })
         .collect();
     let jacobian: Vec<Vec<ExprId>> =
-        residuals.iter().map(|&r| unknowns.iter().map(|&z| model.exprs.diff(r, z)).collect()).collect();
+        residuals.iter().map(|&r| unknowns.iter().map(|&z| exprs.diff(r, z)).collect()).collect();
     let free: Vec<usize> = (0..n + m).filter(|&k| !fixed.get(k).copied().unwrap_or(false)).collect();
     let mut point = values.to_vec();
     for (&s, &v) in unknowns.iter().zip(state.iter().chain(input)) {
         point[s.0 as usize] = v;
     }
-    let exprs = &model.exprs;
+    let exprs = &exprs;
     let residual_at = |point: &[f64]| DVector::from_iterator(n, residuals.iter().map(|&r| exprs.eval_at(r, point)));
     let mut r = residual_at(&point);
     let scale = 1.0 + unknowns.iter().map(|s| point[s.0 as usize].abs()).fold(0.0, f64::max);

@@ -30,10 +30,10 @@ operating h1 = 12.4, h2 = 12.7
 
 #[test]
 fn a_level_held_gives_the_other_level_and_the_pump_voltage() {
-    let mut a = analyzed(TANKS);
+    let a = analyzed(TANKS);
     let values = a.model.default_symbol_values();
     // From the rounded textbook levels (not an equilibrium), h2 held at 12.7.
-    let t = trim(&mut a.model, &values, &[12.4, 12.7], &[0.0], &[false, true, false]).expect("an equilibrium");
+    let t = trim(&a.model, &values, &[12.4, 12.7], &[0.0], &[false, true, false]).expect("an equilibrium");
     let (a1, a2, k, g) = (0.071f64, 0.057f64, 3.33, 981.0);
     let h1 = 12.7 * (a2 / a1).powi(2);
     let v = a2 * (2.0 * g * 12.7f64).sqrt() / k;
@@ -63,9 +63,9 @@ fn a_level_held_gives_the_other_level_and_the_pump_voltage() {
 
 #[test]
 fn the_input_held_gives_the_levels_it_holds() {
-    let mut a = analyzed(TANKS);
+    let a = analyzed(TANKS);
     let values = a.model.default_symbol_values();
-    let t = trim(&mut a.model, &values, &[12.4, 12.7], &[3.0], &[false, false, true]).expect("an equilibrium");
+    let t = trim(&a.model, &values, &[12.4, 12.7], &[3.0], &[false, false, true]).expect("an equilibrium");
     let (a1, a2, k, g) = (0.071f64, 0.057f64, 3.33, 981.0);
     let h1 = (k * 3.0 / a1).powi(2) / (2.0 * g);
     let h2 = (k * 3.0 / a2).powi(2) / (2.0 * g);
@@ -87,9 +87,9 @@ der(theta) = w
 der(w) = -g0/l*sin(theta) - b*w + u/(m*l^2)
 output y = theta
 ";
-    let mut a = analyzed(text);
+    let a = analyzed(text);
     let values = a.model.default_symbol_values();
-    let t = trim(&mut a.model, &values, &[0.5, 0.3], &[0.0], &[true, false, false]).expect("an equilibrium");
+    let t = trim(&a.model, &values, &[0.5, 0.3], &[0.0], &[true, false, false]).expect("an equilibrium");
     assert!(t.state[1].abs() < 1e-13, "{t:?}");
     assert!((t.input[0] - 0.5 * 9.81 * 0.3 * 0.5f64.sin()).abs() < 1e-12, "{t:?}");
 }
@@ -97,14 +97,14 @@ output y = theta
 #[test]
 fn a_model_without_an_equilibrium_says_so() {
     // x' = 1 + x^2 + u, u held at 0, is never 0.
-    let mut a = analyzed("model none\nstate x\ninput u\nder(x) = 1 + x^2 + u\noutput y = x\n");
+    let a = analyzed("model none\nstate x\ninput u\nder(x) = 1 + x^2 + u\noutput y = x\n");
     let values = a.model.default_symbol_values();
-    let e = trim(&mut a.model, &values, &[0.5], &[0.0], &[false, true]).expect_err("no equilibrium");
+    let e = trim(&a.model, &values, &[0.5], &[0.0], &[false, true]).expect_err("no equilibrium");
     assert!(matches!(e, TrimError::NotConverged { residual, .. } if residual >= 1.0), "{e:?}");
     assert!(e.to_string().starts_with("no equilibrium found: the residual"), "{e}");
     // 1/x at x = 0: not finite where it starts.
-    let mut a = analyzed("model pole\nstate x\ninput u\nder(x) = 1/x + u\noutput y = x\n");
+    let a = analyzed("model pole\nstate x\ninput u\nder(x) = 1/x + u\noutput y = x\n");
     let values = a.model.default_symbol_values();
-    let e = trim(&mut a.model, &values, &[0.0], &[0.0], &[false, true]).expect_err("not finite");
+    let e = trim(&a.model, &values, &[0.0], &[0.0], &[false, true]).expect_err("not finite");
     assert_eq!(e, TrimError::NotFinite { iterations: 0 });
 }

@@ -658,7 +658,7 @@ pub fn trim_hold(model: &Model, pairs: &[(String, f64)]) -> Result<Vec<Option<f6
 
 /// The equilibrium nearest the operating point (the `operating` line, or 0; inputs from
 /// 0) with `held` states and inputs at their values.
-pub fn trim(model: &mut Model, values: &[f64], held: &[Option<f64>]) -> TrimReport {
+pub fn trim(model: &Model, values: &[f64], held: &[Option<f64>]) -> TrimReport {
     let n = model.states.len();
     let mut state = model.operating_state(values);
     let mut input = vec![0.0; model.inputs.len()];

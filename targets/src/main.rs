@@ -496,7 +496,7 @@ fn inspect_command(path: &Path, args: InspectArgs) -> ExitCode {
     let start = std::time::Instant::now();
     let mut report = inspect::report(&mut analyzed, &values, at.as_ref(), explain);
     if let Some(held) = &held {
-        report.trim = Some(inspect::trim(&mut analyzed.model, &values, held));
+        report.trim = Some(inspect::trim(&analyzed.model, &values, held));
     }
     analyzed.phases.record("the report (display forms, printing)", start, analyzed.model.exprs.len());
     if timings {

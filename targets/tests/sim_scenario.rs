@@ -282,3 +282,37 @@ fn every_error_of_a_file_is_reported() {
     assert!(position("`initial.thet1`") < position("`reference.y.order`"));
     assert!(position("`reference.y.order`") < position("`plant.params.Jc`"));
 }
+
+/// `trim_initial`: the paper arm starts at rest at theta1 = pi/2, the spring wound against
+/// gravity (ks theta2 = -(m g0 l / 2) sin(theta1 + theta2), solved here by fixed-point
+/// iteration), and its FL holds it there from the first sample; a plant without an
+/// equilibrium with the held states is an error at the key.
+#[test]
+fn a_scenario_may_start_at_the_trimmed_equilibrium() {
+    let analyzed = analyzed_example("flexible_joint.lie");
+    let (m, l, g0, ks) = (0.1633, 0.5, 9.81, 4.0);
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    let mut theta2 = 0.0f64;
+    for _ in 0..100 {
+        theta2 = -(m * g0 * l / 2.0) * (half_pi + theta2).sin() / ks;
+    }
+    let text = format!(
+        "duration = 1.0\nsample_time = 0.001\ntrim_initial = true\n[initial]\ntheta1 = \"pi/2\"\n[reference.y]\nstart = {:?}\n",
+        half_pi + theta2
+    );
+    let sim = simulation(&analyzed, &text, &example("scenarios")).unwrap_or_else(|e| panic!("{}", e.render_plain()));
+    let x = &sim.scenario.initial;
+    assert!(x[0] == half_pi && (x[2] - theta2).abs() < 1e-12 && x[1].abs() < 1e-12 && x[3].abs() < 1e-12, "{x:?}");
+    let model_text = std::fs::read_to_string(example("flexible_joint.lie")).expect("the paper model");
+    let file = liectl_dsl::source::SourceFile::new("examples/flexible_joint.lie", model_text);
+    let compiled = liectl_dsl::compile(&file, &Default::default()).expect("the paper model compiles");
+    let mut fl = liectl_targets::sim::controllers_for(&compiled, &["fl".to_string()]).expect("fl");
+    let trace = sim.run(fl[0].as_mut());
+    assert!(trace.summary.max_abs_error < 1e-9, "{:?}", trace.summary);
+    // theta1 and theta2 both held (at 1.5 and 1): the spring and gravity do not balance
+    // there, whatever the voltage, so there is no equilibrium.
+    check(
+        "duration = 1.0\nsample_time = 0.001\ntrim_initial = true\n[initial]\ntheta1 = 1.5\ntheta2 = 1.0\n[reference.y]\n",
+        &["scenario.toml:3:16", "`trim_initial`: no equilibrium found", "held: theta1, theta2"],
+    );
+}

@@ -166,7 +166,7 @@ impl SymbolSet {
 }
 
 /// The arena, with the symbol table and the memo tables of the passes.
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct Exprs {
     nodes: Vec<Node>,
     symbols_of: Vec<SymbolSet>,

@@ -272,12 +272,15 @@ impl Resolver<'_> {
             (Some(d), Some(dt)) => self.samples(d, dt, &raw.duration),
             _ => 0,
         };
-        let initial = self.initial(raw);
+        let mut initial = self.initial(raw);
         let references = self.references(raw);
         let disturbances = self.disturbances(raw);
         let sensing = self.sensing(raw);
         let actuators = self.actuators(raw);
         let plant_params = self.plant_params(raw);
+        if let Some(key) = raw.trim_initial.as_ref().filter(|k| *k.get_ref()) {
+            self.trim_initial(raw, key, &plant_params, &mut initial);
+        }
         Scenario {
             title: raw.title.clone(),
             duration: duration.unwrap_or(0.0),
@@ -328,6 +331,50 @@ impl Resolver<'_> {
             }
         }
         x
+    }
+
+    /// `trim_initial = true`: the initial state becomes the plant's equilibrium nearest its
+    /// operating point with the states `[initial]` names held there (the others and the
+    /// inputs free; `liectl_dsl::trim`), or an error at the key.
+    fn trim_initial(
+        &mut self,
+        raw: &raw::File,
+        key: &toml::Spanned<bool>,
+        params: &[(String, f64)],
+        initial: &mut [f64],
+    ) {
+        let plant = self.plant;
+        let mut values = plant.default_symbol_values();
+        for (name, v) in params {
+            if let Some(p) = plant.param(name) {
+                values[p.symbol.0 as usize] = *v;
+            }
+        }
+        let n = plant.states.len();
+        let mut held = vec![false; n + plant.inputs.len()];
+        let mut start = plant.operating_state(&values);
+        for name in raw.initial.keys() {
+            if let Some(i) = plant.state_index(name.get_ref()) {
+                (held[i], start[i]) = (true, initial[i]);
+            }
+        }
+        let inputs = vec![0.0; plant.inputs.len()];
+        match liectl_dsl::trim::trim(plant, &values, &start, &inputs, &held) {
+            Ok(t) => initial.copy_from_slice(&t.state),
+            Err(e) => {
+                let names: Vec<&str> = raw.initial.keys().map(|k| k.get_ref().as_str()).collect();
+                // error: `trim_initial`: no equilibrium found: the residual ... stopped at ...
+                self.error(
+                    Diagnostic::error(format!("`trim_initial`: {e}"))
+                        .at(span(key), "asks for the nearest equilibrium")
+                        .note(if names.is_empty() {
+                            "nothing was held (name states in `[initial]` to hold them)".to_string()
+                        } else {
+                            format!("held: {}", names.join(", "))
+                        }),
+                );
+            }
+        }
     }
 
     /// A profile from `start` and `moves`, with smoothness `order`.
@@ -758,6 +805,7 @@ mod raw {
         pub substeps: Option<Spanned<i64>>,
         #[serde(default)]
         pub initial: BTreeMap<Spanned<String>, Spanned<Num>>,
+        pub trim_initial: Option<Spanned<bool>>,
         #[serde(default)]
         pub reference: BTreeMap<Spanned<String>, Spanned<ReferenceProfile>>,
         #[serde(default)]
