@@ -199,7 +199,7 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics, ph
     report_singularity(model, &decoupling, determinant, &singularity, diags);
     let start = Instant::now();
     let zero_dynamics = (total < n && square).then(|| {
-        let x0 = model.operating_state(&values);
+        let x0 = operating_point(model, &values, diags);
         crate::zero_dynamics::linearized(model, &f, &g, &relative_degree, &values, &x0)
     });
     if zero_dynamics.is_some() {
@@ -292,6 +292,28 @@ pub fn lie_derivative(
 fn lie_derivative_as_built(exprs: &mut Exprs, phi: ExprId, field: &[ExprId], states: &[SymbolId]) -> ExprId {
     let field: Vec<(SymbolId, ExprId)> = states.iter().copied().zip(field.iter().copied()).collect();
     exprs.directional(phi, &field)
+}
+
+/// The operating point the zero dynamics are linearized at: the `operating` line's (the
+/// origin without one) or, where the line ends with `trim`, the equilibrium nearest it
+/// (every state and input free). A trim that finds none is a warning at the line, and the
+/// point is taken as written.
+fn operating_point(model: &Model, values: &[f64], diags: &mut Diagnostics) -> Vec<f64> {
+    let x0 = model.operating_state(values);
+    let Some(line) = model.operating.as_ref().filter(|o| o.trim) else { return x0 };
+    let free = vec![false; model.states.len() + model.inputs.len()];
+    match crate::trim::trim(model, values, &x0, &vec![0.0; model.inputs.len()], &free) {
+        Ok(t) => t.state,
+        Err(e) => {
+            // warning: `operating ... trim`: no equilibrium found: ...
+            diags.push(
+                Diagnostic::warning(format!("`operating ... trim`: {e}"))
+                    .at(line.span, "the operating point is taken as written")
+                    .help("move the guess nearer an equilibrium, or check f(x) + g(x) u = 0 has one"),
+            );
+            x0
+        }
+    }
 }
 
 /// `f` and `g` as the controllers see them: with every disturbance at zero.

@@ -57,6 +57,9 @@ pub struct OperatingPoint {
     pub state: Vec<ExprId>,
     /// The whole line.
     pub span: Span,
+    /// Whether the line ends with `trim`: the point is a guess, and the analysis takes
+    /// the equilibrium nearest it ([`crate::trim`]).
+    pub trim: bool,
 }
 
 /// The Euler-Lagrange equations of a `lagrangian` block, d/dt(dL/dq') - dL/dq = Q,

@@ -108,3 +108,27 @@ fn a_model_without_an_equilibrium_says_so() {
     let e = trim(&a.model, &values, &[0.0], &[0.0], &[false, true]).expect_err("not finite");
     assert_eq!(e, TrimError::NotFinite { iterations: 0 });
 }
+
+/// `operating ... trim`: the rounded textbook levels are a guess, and the zero dynamics
+/// are linearized at the equilibrium nearest them. With y = h1 (relative degree 1) they
+/// are h2's, whose eigenvalue there is -a2 sqrt(2 g) / (2 A2 sqrt(h2)); without `trim`
+/// the levels are not an equilibrium and no verdict is given.
+#[test]
+fn an_operating_line_ending_in_trim_is_a_guess() {
+    use liectl_dsl::zero_dynamics::Verdict;
+    let with_output = TANKS.replace("output y = h2", "output y = h1");
+    let untrimmed = analyzed(&with_output);
+    let zero = untrimmed.analysis.zero_dynamics.as_ref().expect("zero dynamics");
+    assert!(matches!(zero.verdict, Verdict::NotAnEquilibrium { .. }), "{zero:?}");
+    let trimmed =
+        analyzed(&with_output.replace("operating h1 = 12.4, h2 = 12.7", "operating h1 = 12.4, h2 = 12.7 trim"));
+    let zero = trimmed.analysis.zero_dynamics.as_ref().expect("zero dynamics");
+    let (h1, h2) = (zero.state[0], zero.state[1]);
+    let (a1, a2, g) = (0.071f64, 0.057f64, 981.0f64);
+    assert!((h1 - h2 * (a2 / a1).powi(2)).abs() < 1e-9, "{zero:?}");
+    assert!((h1 - 12.4).abs() < 4.5 && (h2 - 12.7).abs() < 4.5, "near the guess: {zero:?}");
+    let Verdict::Eigenvalues { values, .. } = &zero.verdict else { panic!("{zero:?}") };
+    let expected = -a2 * (2.0 * g).sqrt() / (2.0 * 32.0 * h2.sqrt());
+    assert_eq!(values.len(), 1);
+    assert!((values[0].0 - expected).abs() < 1e-9 && values[0].1 == 0.0, "{values:?} against {expected}");
+}

@@ -383,7 +383,7 @@ impl<'a> Checker<'a> {
         let file = self.file;
         let mut declared: Option<Span> = None;
         for item in &file.items {
-            let ItemKind::Operating(values) = &item.kind else { continue };
+            let ItemKind::Operating { values, trim } = &item.kind else { continue };
             // error: a model has one operating point
             if let Some(first) = declared {
                 self.diags.push(
@@ -465,7 +465,7 @@ impl<'a> Checker<'a> {
                 }
                 state[index] = e;
             }
-            self.model.operating = Some(OperatingPoint { state, span: item.span });
+            self.model.operating = Some(OperatingPoint { state, span: item.span, trim: trim.is_some() });
         }
     }
 

@@ -178,8 +178,14 @@ pub enum ItemKind {
         entries: Vec<LagrangianEntry>,
     },
     /// `operating theta1 = pi/2, theta2 = 0`: the state the zero-dynamics check
-    /// linearizes at (states not named are 0).
-    Operating(Vec<StateValue>),
+    /// linearizes at (states not named are 0); with a trailing `trim`, a guess, the
+    /// equilibrium nearest it taken instead.
+    Operating {
+        /// The states' values.
+        values: Vec<StateValue>,
+        /// The `trim` word, if the line ends with it.
+        trim: Option<Span>,
+    },
 }
 
 /// `theta1 = pi/2` in an `operating` line; the name may be a rate (`theta1' = 0`).

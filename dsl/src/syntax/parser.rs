@@ -185,7 +185,9 @@ impl<'a> Parser<'a> {
             "lagrangian" => self.lagrangian(),
             "operating" => {
                 self.bump();
-                Ok(ItemKind::Operating(self.state_values()?))
+                let values = self.state_values()?;
+                let trim = self.peek_word("trim").then(|| self.bump_token().span);
+                Ok(ItemKind::Operating { values, trim })
             }
             word if is_vector_name(word) && self.peek_at(1).kind == TokenKind::Equals => {
                 let name = self.ident("a vector name")?;
@@ -908,12 +910,15 @@ mod tests {
     fn operating_lines_name_states_and_rates() {
         let (file, diags) = parse_file("operating theta1 = pi/2, theta1' = -k*2, z = 0\n");
         assert!(diags.is_empty(), "{diags:?}");
-        let ItemKind::Operating(values) = &file.items[0].kind else { panic!("{:?}", file.items) };
+        let ItemKind::Operating { values, trim: None } = &file.items[0].kind else { panic!("{:?}", file.items) };
         let names: Vec<&str> = values.iter().map(|v| v.state.name.as_str()).collect();
         assert_eq!(names, ["theta1", "theta1'", "z"]);
         assert_eq!(values[1].state.span, Span::new(25, 32));
         let (_, diags) = parse_file("operating\noperating x 1\nlet operating = 1\n");
         assert_eq!(diags.len(), 3, "{diags:?}");
+        let (file, diags) = parse_file("operating h1 = 12.4, h2 = 12.7 trim\n");
+        assert!(diags.is_empty(), "{diags:?}");
+        assert!(matches!(&file.items[0].kind, ItemKind::Operating { values, trim: Some(_) } if values.len() == 2));
     }
 
     #[test]
