@@ -660,12 +660,16 @@ fn find_singularity(
 
 // warning: L_V L_f^2 y can vanish in the searched box
 fn report_singularity(
-    model: &Model,
+    model: &mut Model,
     decoupling: &[Vec<ExprId>],
     det: Option<ExprId>,
     singularity: &Singularity,
     diags: &mut Diagnostics,
 ) {
+    let zero_set = match (singularity, det) {
+        (Singularity::None, _) | (_, None) => None,
+        (_, Some(det)) => zero_set(model, det),
+    };
     let what = if decoupling.len() == 1 && decoupling[0].len() == 1 {
         "the decoupling term L_g L_f^(r-1) h".to_string()
     } else {
@@ -694,7 +698,42 @@ fn report_singularity(
                 .note(format!("its smallest magnitude, {ratio:.2e} of its largest, is near {}", state_list(at)))
         }
     };
+    let d = match zero_set {
+        Some(set) => d.note(format!("it vanishes exactly where {set}")),
+        None => d,
+    };
     diags.push(d);
+}
+
+/// Where `e` vanishes, as formulas: its factors that depend on the states, each `= 0`
+/// (`cos(th) = 0 or r = 0`); a factor's positive power vanishes with it, a negative one
+/// (a denominator) never does. None where `e` is too large to factor or no factor
+/// depends on the states.
+fn zero_set(model: &mut Model, e: ExprId) -> Option<String> {
+    if model.exprs.tree_size(e) > FACTOR_LIMIT {
+        return None;
+    }
+    let factored = model.exprs.factor(e);
+    let states = model.state_symbols();
+    let exprs = &model.exprs;
+    let parts: Vec<ExprId> = match exprs.node(factored) {
+        Node::Mul(fs) => fs.to_vec(),
+        _ => vec![factored],
+    };
+    let zeros: Vec<String> = parts
+        .into_iter()
+        .filter_map(|f| {
+            let base = match exprs.node(f) {
+                Node::Pow(base, k) => match exprs.as_number(*k) {
+                    Some(n) if n.is_negative() => return None,
+                    _ => *base,
+                },
+                _ => f,
+            };
+            exprs.depends_on_any(base, &states).then(|| format!("{} = 0", exprs.print_brief(base, MESSAGE_NODES)))
+        })
+        .collect();
+    (!zeros.is_empty()).then(|| zeros.join(" or "))
 }
 
 /// How large an expression a message prints in full.

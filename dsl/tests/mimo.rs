@@ -46,6 +46,23 @@ fn a_decoupling_matrix_that_turns_singular_is_found() {
     assert!((at[0] - 1.0).abs() < 1e-9, "{at:?}");
     let warning = a.diagnostics.warnings().map(|d| d.message.clone()).collect::<Vec<_>>().join("\n");
     assert!(warning.contains("determinant of the decoupling matrix changes sign"), "{warning}");
+    // The zero set as a formula: the factor of the states, not the sampled point.
+    let notes: Vec<&String> = a.diagnostics.warnings().flat_map(|d| &d.notes).collect();
+    assert!(notes.iter().any(|n| n.as_str() == "it vanishes exactly where `x1 - 1` = 0"), "{notes:?}");
+}
+
+/// A decoupling term that is a product: each factor of the states vanishes on its own
+/// (`cos(th)`, `z`), a constant factor and a denominator never do.
+#[test]
+fn a_singular_set_is_reported_as_the_factors_that_vanish() {
+    let text = "model tilt\nparam r = 2\nstate x, z in [-3, 3], th in [-3, 3]\ninput u\n\
+                der(x) = r*z*cos(th)*u/(1 + th^2)\nder(z) = 1\nder(th) = 1\noutput y = x\n";
+    let file = SourceFile::new("tilt.lie", text);
+    let a = common::analyzed(&file);
+    let notes: Vec<&String> = a.diagnostics.warnings().flat_map(|d| &d.notes).collect();
+    let set = notes.iter().find(|n| n.starts_with("it vanishes exactly where")).expect("the zero set");
+    assert!(set.contains("`z` = 0") && set.contains("`cos(th)` = 0") && !set.contains("`r`"), "{set}");
+    assert!(!set.contains("1 + th^2") && !set.contains("th^2 + 1"), "{set}");
 }
 
 #[test]
