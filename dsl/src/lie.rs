@@ -197,11 +197,13 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics, ph
     };
     phases.record("singularity search", start, model.exprs.len());
     report_singularity(model, &decoupling, determinant, &singularity, diags);
+    let x0 = operating_point(model, &values, diags);
+    if let Some(det) = determinant {
+        report_undefined_at(model, det, &values, &x0, &relative_degree, diags);
+    }
     let start = Instant::now();
-    let zero_dynamics = (total < n && square).then(|| {
-        let x0 = operating_point(model, &values, diags);
-        crate::zero_dynamics::linearized(model, &f, &g, &relative_degree, &values, &x0)
-    });
+    let zero_dynamics =
+        (total < n && square).then(|| crate::zero_dynamics::linearized(model, &f, &g, &relative_degree, &values, &x0));
     if zero_dynamics.is_some() {
         phases.record("zero dynamics", start, model.exprs.len());
     }
@@ -703,6 +705,45 @@ fn report_singularity(
         None => d,
     };
     diags.push(d);
+}
+
+/// A warning where the decoupling term (the determinant) is exactly 0 at the operating
+/// point: the relative degree found holds away from it, not there.
+fn report_undefined_at(
+    model: &Model,
+    det: ExprId,
+    values: &[f64],
+    x0: &[f64],
+    relative_degree: &[usize],
+    diags: &mut Diagnostics,
+) {
+    let mut point = values.to_vec();
+    for (s, &v) in model.states.iter().zip(x0) {
+        point[s.symbol.0 as usize] = v;
+    }
+    if model.exprs.eval_at(det, &point) != 0.0 {
+        return;
+    }
+    let (what, degree) = if relative_degree.len() == 1 {
+        ("L_g L_f^(r-1) h", format!("relative degree {}", relative_degree[0]))
+    } else {
+        ("the decoupling matrix's determinant", format!("vector relative degree {relative_degree:?}"))
+    };
+    let at = match &model.operating {
+        Some(_) => {
+            let values: Vec<String> =
+                model.states.iter().zip(x0).map(|(s, v)| format!("{} = {}", s.name, short(*v))).collect();
+            format!("the operating point {}", values.join(", "))
+        }
+        None => "the origin (the operating point without an `operating` line)".to_string(),
+    };
+    // warning: the relative degree 3 is not defined at the operating point
+    diags.push(
+        Diagnostic::warning(format!("the {degree} is not defined at the operating point"))
+            .at(model.outputs[0].span, "its decoupling vanishes there")
+            .note(format!("{what} is 0 at {at}: the {degree} holds only away from it"))
+            .help("exact linearization divides by it: keep the trajectory away, or choose another output"),
+    );
 }
 
 /// Where `e` vanishes, as formulas: its factors that depend on the states, each `= 0`

@@ -247,3 +247,28 @@ fn a_three_by_three_inverse_divides_out_to_d() {
     let fixed = compiled.analyzed.model.fixed_symbols();
     assert_eq!(fl.program.varying_operation_count(|s| fixed.contains(&s)), 14);
 }
+
+/// The ball and beam: L_g L_f^2 h = 2 B r w, so the relative degree 3 holds only where
+/// r w != 0, and every rest state is outside that set. The analysis says so at the
+/// operating point, and names the set.
+#[test]
+fn a_relative_degree_that_fails_at_the_operating_point_is_said() {
+    let text = "model ball_beam\nparam B = 0.7143\nconst G = 9.81\nstate r in [-1, 1], v, th in [-1, 1], w\ninput u\n\
+                der(r) = v\nder(v) = B*(r*w^2 - G*sin(th))\nder(th) = w\nder(w) = u\noutput y = r\n";
+    let file = SourceFile::new("ball_beam.lie", text);
+    let a = common::analyzed(&file);
+    assert_eq!(a.analysis.relative_degree, [3]);
+    let warning = a
+        .diagnostics
+        .warnings()
+        .find(|d| d.message == "the relative degree 3 is not defined at the operating point")
+        .expect("the warning");
+    assert!(warning.notes.iter().any(|n| n.contains("L_g L_f^(r-1) h is 0 at the origin")), "{:?}", warning.notes);
+    let notes: Vec<&String> = a.diagnostics.warnings().flat_map(|d| &d.notes).collect();
+    let set = notes.iter().find(|n| n.starts_with("it vanishes exactly where")).expect("the zero set");
+    assert!(set.contains("`r` = 0") && set.contains("`w` = 0"), "{set}");
+    // With an operating point off the set, no such warning.
+    let moved = text.replace("output y = r\n", "output y = r\noperating r = 0.5, w = 1\n");
+    let a = common::analyzed(&SourceFile::new("ball_beam.lie", moved));
+    assert!(!a.diagnostics.warnings().any(|d| d.message.contains("not defined at the operating point")));
+}
