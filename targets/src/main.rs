@@ -588,6 +588,10 @@ fn sim_command(
         }
     };
     diag::eprint(&model_file, analyzed.diagnostics.iter());
+    diag::eprint(
+        &model_file,
+        sim::controller::sample_time_warnings(analyzed, &names, simulation.scenario.sample_time).iter(),
+    );
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let traces: Vec<sim::Trace> = simulation.run_all(&mut controllers, cores);
     if let Some(out) = csv {

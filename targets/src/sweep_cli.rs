@@ -97,6 +97,8 @@ pub fn sweep(files: Files, options: Options, outputs: Outputs) -> ExitCode {
         return ExitCode::from(INVALID_MODEL);
     }
     diag::eprint(&model_file, analyzed.diagnostics.iter());
+    let dt = simulation.scenario.sample_time;
+    diag::eprint(&model_file, sim::controller::sample_time_warnings(analyzed, &names, dt).iter());
     let total = options.runs.unwrap_or(sweep.runs);
     let seed = options.seed.unwrap_or(sweep.seed);
     let range = match shard {

@@ -229,3 +229,36 @@ fn a_state_that_leaves_its_declared_range_trips_the_loop() {
     assert!(v["controllers"][0]["fault"].is_null());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A feedback-linearizing block whose poles are too fast for the scenario's sample time
+/// gets a warning at the block (the paper's blocks at 1 ms get none).
+#[test]
+fn poles_too_fast_for_the_sample_time_are_warned_about() {
+    let dir = scratch("fast-poles");
+    let model = dir.join("fast.lie");
+    std::fs::write(
+        &model,
+        "model fast\nstate x, v\ninput u in [-100, 100]\nder(x) = v\nder(v) = u\noutput y = x\ncontroller fl : fl { poly = (s + 400)^2 }\n",
+    )
+    .unwrap();
+    let scenario = dir.join("fast.toml");
+    std::fs::write(
+        &scenario,
+        "duration = 1.0\nsample_time = 0.001\n[reference.y]\nmoves = [{ at = 0.1, duration = 0.5, to = 1.0 }]\n",
+    )
+    .unwrap();
+    let out = liectl(&["sim", path(&model), "--controller", "fl", "--scenario", path(&scenario)]);
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("warning: the poles of `fl` reach 400 rad/s, too fast for the 0.001 s sample time"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("fast.lie:7:1"), "{stderr}");
+    let out = paper_zero(&[]);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("too fast"));
+    let model = example("flexible_joint.lie");
+    let paper = example("scenarios/paper.toml");
+    let out = liectl(&["sim", path(&model), "--controller", "all", "--scenario", path(&paper)]);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("too fast"), "{}", String::from_utf8_lossy(&out.stderr));
+}

@@ -20,6 +20,7 @@
 
 pub mod describe;
 pub mod poly;
+pub mod sampling;
 
 use crate::check::nearest;
 use crate::diag::{Diagnostic, Diagnostics};

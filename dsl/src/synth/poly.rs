@@ -39,6 +39,21 @@ impl Poly {
         Poly { coefficients: out }
     }
 
+    /// The roots (real, imaginary), from the companion matrix's eigenvalues (in `f64`);
+    /// None for a constant or where the decomposition does not converge.
+    pub fn roots(&self) -> Option<Vec<(f64, f64)>> {
+        let n = self.degree();
+        let leading = self.leading().to_f64();
+        if n == 0 || leading == 0.0 {
+            return None;
+        }
+        let companion = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+            if i == 0 { -self.coefficients[n - 1 - j].to_f64() / leading } else { f64::from(u8::from(i == j + 1)) }
+        });
+        let schur = nalgebra::Schur::try_new(companion, 1e-14, 10_000)?;
+        Some(schur.complex_eigenvalues().iter().map(|z| (z.re, z.im)).collect())
+    }
+
     /// `s^n + ...` printed highest power first, for messages and generated docs.
     pub fn display(&self) -> String {
         let mut out = String::new();
@@ -326,6 +341,19 @@ mod tests {
         let mut poles = vec![(n(-1), n(0)); 109];
         poles.push((Number::rational(1, 100), n(0)));
         assert!(from_poles(&poles).unwrap().routh_hurwitz().is_err());
+    }
+
+    #[test]
+    fn roots_are_the_poles_it_was_made_from() {
+        let p = Poly::one()
+            .mul(&Poly { coefficients: vec![Number::int(20), Number::ONE] })
+            .mul(&Poly { coefficients: vec![Number::int(25), Number::int(6), Number::ONE] });
+        let mut roots = p.roots().expect("roots");
+        roots.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        for (r, e) in roots.iter().zip([(-20.0, 0.0), (-3.0, -4.0), (-3.0, 4.0)]) {
+            assert!((r.0 - e.0).abs() < 1e-9 && (r.1 - e.1).abs() < 1e-9, "{roots:?}");
+        }
+        assert_eq!(Poly::one().roots(), None);
     }
 
     #[test]
