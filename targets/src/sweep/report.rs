@@ -7,7 +7,7 @@
 //! their records and envelope. `liectl sweep merge` checks that the parts are of one sweep
 //! and cover its runs once each.
 
-use super::runs::{Envelope, Outcome, Record, Results};
+use super::runs::{Envelope, Outcome, Record, Results, json_f64};
 use super::spec::{Target, perturbation};
 use super::stats::{quantile, sorted, spearman, wilson};
 use serde::{Deserialize, Serialize};
@@ -108,6 +108,7 @@ pub struct ControllerReport {
     pub name: String,
     pub runs: u64,
     pub passed: u64,
+    #[serde(serialize_with = "json_f64::serialize")]
     pub pass_rate: f64,
     /// Wilson's 95 % interval of the pass rate.
     pub interval: [f64; 2],
@@ -122,9 +123,13 @@ pub struct ControllerReport {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FigureStats {
     pub name: &'static str,
+    #[serde(serialize_with = "json_f64::serialize")]
     pub p50: f64,
+    #[serde(serialize_with = "json_f64::serialize")]
     pub p95: f64,
+    #[serde(serialize_with = "json_f64::serialize")]
     pub p99: f64,
+    #[serde(serialize_with = "json_f64::serialize")]
     pub max: f64,
 }
 

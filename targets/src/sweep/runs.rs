@@ -19,12 +19,16 @@ use std::ops::Range;
 /// One controller's figures in one run.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Outcome {
+    #[serde(with = "json_f64")]
     pub isi: f64,
+    #[serde(with = "json_f64")]
     pub max_abs_error: f64,
+    #[serde(with = "json_f64")]
     pub peak_input: f64,
     /// The longest time, over the reference's holds and the outputs, from the start of a
     /// hold until |y - y*| stays within the settling band to its end (the hold's length
     /// if it never does).
+    #[serde(with = "json_f64")]
     pub settling_time: f64,
     /// What stopped the controller doing its job, if anything: the loop's trip, the plant
     /// state no longer finite.
@@ -37,6 +41,40 @@ pub struct Outcome {
 impl Outcome {
     pub fn passed(&self) -> bool {
         self.failed.is_empty()
+    }
+}
+
+/// An `f64` in JSON with its non-finite values as the strings `"NaN"`, `"inf"` and
+/// `"-inf"`: JSON has no such numbers, and serde_json writes them as `null`, which reads
+/// back as no number at all (a diverging run's ISI can overflow to infinity).
+pub mod json_f64 {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        match *v {
+            v if v.is_finite() => s.serialize_f64(v),
+            v if v.is_nan() => s.serialize_str("NaN"),
+            v if v > 0.0 => s.serialize_str("inf"),
+            _ => s.serialize_str("-inf"),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Value {
+            Number(f64),
+            Text(String),
+        }
+        match Value::deserialize(d)? {
+            Value::Number(v) => Ok(v),
+            Value::Text(t) => match t.as_str() {
+                "NaN" => Ok(f64::NAN),
+                "inf" => Ok(f64::INFINITY),
+                "-inf" => Ok(f64::NEG_INFINITY),
+                other => Err(serde::de::Error::custom(format!("`{other}` is not a number"))),
+            },
+        }
     }
 }
 
@@ -358,4 +396,27 @@ pub fn settling_time(sim: &Simulation, trace: &Trace, band: f64) -> f64 {
         worst = worst.max((settled_at - a) as f64 * dt);
     }
     worst
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Outcome;
+
+    #[test]
+    fn non_finite_figures_read_back() {
+        let o = Outcome {
+            isi: f64::INFINITY,
+            max_abs_error: f64::NAN,
+            peak_input: f64::NEG_INFINITY,
+            settling_time: 0.25,
+            fault: None,
+            failed: vec!["isi".into()],
+        };
+        let text = serde_json::to_string(&o).unwrap();
+        assert!(text.contains("\"isi\":\"inf\"") && text.contains("\"max_abs_error\":\"NaN\""), "{text}");
+        let back: Outcome = serde_json::from_str(&text).unwrap();
+        assert_eq!((back.isi, back.peak_input, back.settling_time), (o.isi, o.peak_input, o.settling_time));
+        assert!(back.max_abs_error.is_nan());
+        assert!(serde_json::from_str::<Outcome>(&text.replace("\"NaN\"", "\"many\"")).is_err());
+    }
 }
