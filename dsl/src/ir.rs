@@ -269,6 +269,14 @@ struct Channel<'a> {
     integral: SymbolId,
 }
 
+impl Channel<'_> {
+    /// How a law's comments name this output's numerator, of `m` outputs: `v - L_f^r h`,
+    /// or `v_0 - L_f^4 y1`.
+    fn numerator_name(&self, m: usize) -> String {
+        if m == 1 { "v - L_f^r h".to_string() } else { format!("v_{} - L_f^{} {}", self.index, self.r, self.name) }
+    }
+}
+
 fn channels<'a>(
     model: &Model,
     analysis: &'a Analysis,
@@ -437,8 +445,7 @@ fn fl_structured(
         let numerator = if z[r] == constant(Number::ZERO) { v } else { b.op(Op::Sub(v, z[r])) };
         labels.extend(lie_labels(model, ch, &z, &row, decoupling.inverse));
         labels.extend(errors.iter().enumerate().map(|(k, &e)| (e, format!("e_{k} = L_f^{k} {name} - y*^({k})"))));
-        let what = if m == 1 { "v - L_f^r h".to_string() } else { format!("v_{i} - L_f^{r} {name}", i = ch.index) };
-        labels.push((numerator, format!("{what}, v = y*^(r) - the gains times the errors")));
+        labels.push((numerator, format!("{}, v = y*^(r) - the gains times the errors", ch.numerator_name(m))));
         numerators.push(numerator);
         rows.extend(row);
         e0s.push(errors[0]);
@@ -531,9 +538,7 @@ fn fl_merged(
         } else {
             Operand::Const(Number::ZERO)
         };
-        let what =
-            if m == 1 { "v - L_f^r h".to_string() } else { format!("v_{} - L_f^{} {}", ch.index, ch.r, ch.name) };
-        labels.push((n, format!("{what}, with the gains multiplied into the Lie derivatives")));
+        labels.push((n, format!("{}, with the gains multiplied into the Lie derivatives", ch.numerator_name(m))));
         labels.extend(decoupling_labels(model, ch, &row, decoupling.inverse));
         numerators.push(n);
         rows.extend(row);

@@ -790,13 +790,7 @@ fn described(exprs: &Exprs, det: Option<ExprId>) -> String {
 
 /// The value of every symbol: parameters from the file (or `options`), states and inputs 0.
 pub fn symbol_values(model: &Model, options: &Options) -> Vec<f64> {
-    let mut values = model.default_symbol_values();
-    for (name, v) in &options.params {
-        if let Some(p) = model.param(name) {
-            values[p.symbol.0 as usize] = *v;
-        }
-    }
-    values
+    model.symbol_values_with(&options.params)
 }
 
 /// The box of states to search: the command line's intervals, then the file's, then one

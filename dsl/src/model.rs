@@ -205,6 +205,18 @@ impl Model {
         values
     }
 
+    /// [`default_symbol_values`](Self::default_symbol_values) with `params` (name, value)
+    /// overriding the file's; a name that is not a parameter is ignored.
+    pub fn symbol_values_with(&self, params: &[(String, f64)]) -> Vec<f64> {
+        let mut values = self.default_symbol_values();
+        for (name, v) in params {
+            if let Some(p) = self.param(name) {
+                values[p.symbol.0 as usize] = *v;
+            }
+        }
+        values
+    }
+
     /// The constants kept as symbols, with their values (none unless the model was checked
     /// with them symbolic).
     pub fn const_symbols(&self) -> impl Iterator<Item = (SymbolId, Number)> + '_ {

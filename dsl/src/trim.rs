@@ -16,7 +16,7 @@
 
 use crate::model::Model;
 use crate::sym::{ExprId, SymbolId};
-use nalgebra::{DMatrix, DVector, Schur};
+use nalgebra::{DMatrix, DVector};
 
 /// An equilibrium found.
 #[derive(Clone, Debug, PartialEq)]
@@ -146,11 +146,7 @@ pub fn trim(model: &Model, values: &[f64], state: &[f64], input: &[f64], fixed: 
     }
     let at = |k: usize| point[unknowns[k].0 as usize];
     let a = DMatrix::from_fn(n, n, |i, k| exprs.eval_at(jacobian[i][k], &point));
-    let eigenvalues = Schur::try_new(a, 1e-14, 10_000).map(|schur| {
-        let mut v: Vec<(f64, f64)> = schur.complex_eigenvalues().iter().map(|z| (z.re, z.im)).collect();
-        v.sort_by(|p, q| p.0.total_cmp(&q.0).then(q.1.total_cmp(&p.1)));
-        v
-    });
+    let eigenvalues = crate::zero_dynamics::eigenvalues(a);
     Ok(Trim {
         state: (0..n).map(at).collect(),
         input: (n..n + m).map(at).collect(),

@@ -237,9 +237,7 @@ pub fn linearized(
     order.sort_by(|&p, &q| eigen.eigenvalues[p].total_cmp(&eigen.eigenvalues[q]));
     let basis = DMatrix::from_fn(n, dimension, |i, k| eigen.eigenvectors[(i, order[k])]);
     let q = basis.transpose() * closed * &basis;
-    let Some(schur) = Schur::try_new(q, 1e-14, 10_000) else { return with(Verdict::NoConvergence) };
-    let mut values: Vec<(f64, f64)> = schur.complex_eigenvalues().iter().map(|z| (z.re, z.im)).collect();
-    values.sort_by(|p, q| p.0.total_cmp(&q.0).then(q.1.total_cmp(&p.1)));
+    let Some(mut values) = eigenvalues(q) else { return with(Verdict::NoConvergence) };
     let scale = values.iter().map(|&(re, im)| re.hypot(im)).fold(1.0, f64::max);
     let tolerance = 1e-9 * scale;
     let stability = if values.iter().any(|&(re, _)| re > tolerance) {
@@ -275,8 +273,18 @@ pub(crate) fn short(v: f64) -> String {
     format!("{}e{exponent}", trim(mantissa))
 }
 
-/// `-2`, `8.1014i`, `-1 - 3i`.
-fn complex(re: f64, im: f64) -> String {
+/// The eigenvalues (real, imaginary) of a real square matrix, from its real Schur form,
+/// by real part and then the positive imaginary part first; None where the
+/// decomposition does not converge.
+pub fn eigenvalues(m: DMatrix<f64>) -> Option<Vec<(f64, f64)>> {
+    let schur = Schur::try_new(m, 1e-14, 10_000)?;
+    let mut values: Vec<(f64, f64)> = schur.complex_eigenvalues().iter().map(|z| (z.re, z.im)).collect();
+    values.sort_by(|p, q| p.0.total_cmp(&q.0).then(q.1.total_cmp(&p.1)));
+    Some(values)
+}
+
+/// An eigenvalue as messages write it: `-2`, `8.1014i`, `-1 - 3i`.
+pub fn complex(re: f64, im: f64) -> String {
     match (re == 0.0, im == 0.0) {
         (_, true) => short(re),
         (true, false) => format!("{}{}i", if im < 0.0 { "-" } else { "" }, short(im.abs())),

@@ -4,6 +4,7 @@ use liectl_dsl::Analyzed;
 use liectl_dsl::lie::{BoxSource, Singularity};
 use liectl_dsl::model::Model;
 use liectl_dsl::sym::ExprId;
+use liectl_dsl::zero_dynamics::complex;
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -710,7 +711,7 @@ fn render_trim(out: &mut String, trim: &TrimReport) {
                 trim.iterations.unwrap_or(0)
             );
             let eigenvalues = match &trim.eigenvalues {
-                Some(v) => v.iter().map(|&[re, im]| complex_text(re, im)).collect::<Vec<_>>().join(", "),
+                Some(v) => v.iter().map(|&[re, im]| complex(re, im)).collect::<Vec<_>>().join(", "),
                 None => "(the decomposition did not converge)".to_string(),
             };
             let _ = writeln!(out, "  linearization d(f + g u)/dx there, eigenvalues: {eigenvalues}");
@@ -720,12 +721,6 @@ fn render_trim(out: &mut String, trim: &TrimReport) {
         }
         _ => {}
     }
-}
-
-/// `-3`, `-0.5 ± 2i` style, as the rest of the report writes eigenvalues.
-fn complex_text(re: f64, im: f64) -> String {
-    let g = |v: f64| format!("{}", (v * 1e6).round() / 1e6);
-    if im == 0.0 { g(re) } else { format!("{} {} {}i", g(re), if im < 0.0 { "-" } else { "+" }, g(im.abs())) }
 }
 
 /// `L_f^k` as written in the report (`L_f` for k = 1).

@@ -50,8 +50,7 @@ impl Poly {
         let companion = nalgebra::DMatrix::from_fn(n, n, |i, j| {
             if i == 0 { -self.coefficients[n - 1 - j].to_f64() / leading } else { f64::from(u8::from(i == j + 1)) }
         });
-        let schur = nalgebra::Schur::try_new(companion, 1e-14, 10_000)?;
-        Some(schur.complex_eigenvalues().iter().map(|z| (z.re, z.im)).collect())
+        crate::zero_dynamics::eigenvalues(companion)
     }
 
     /// `s^n + ...` printed highest power first, for messages and generated docs.

@@ -8,7 +8,7 @@
 //! prints for a run reproduces that run bit for bit.
 
 use super::Simulation;
-use super::scenario::{Noise, Sensing};
+use super::scenario::{Noise, Sensing, default_max_jump};
 
 /// What one run changes in a scenario. Every list is by name; [`Simulation::perturbed`]
 /// checks the names.
@@ -92,10 +92,9 @@ impl Simulation {
             }
             for e in encoders {
                 let c = &mut e.config;
-                // A jump bound left at its default (a quarter turn) follows the resolution.
-                let most = (1u32 << (c.counter_bits - 1)) - 1;
-                if c.max_jump_counts == (c.counts_per_rev / 4).clamp(1, most) {
-                    c.max_jump_counts = (counts / 4).clamp(1, most);
+                // A jump bound left at its default follows the resolution.
+                if c.max_jump_counts == default_max_jump(c.counts_per_rev, c.counter_bits) {
+                    c.max_jump_counts = default_max_jump(counts, c.counter_bits);
                 }
                 c.counts_per_rev = counts;
             }
@@ -106,8 +105,11 @@ impl Simulation {
             }
             sc.noise = Some(noise);
         }
-        let params = sc.plant_params.clone();
-        sim.set_plant_params(&params);
+        // The plant's parameter-only work again, where the parameters changed.
+        if !p.params.is_empty() {
+            let params = sc.plant_params.clone();
+            sim.set_plant_params(&params);
+        }
         Ok(sim)
     }
 }

@@ -172,11 +172,6 @@ impl Plant {
         self.inputs
     }
 
-    /// The number of disturbances.
-    pub fn disturbances(&self) -> usize {
-        self.disturbance_count
-    }
-
     /// The number of operations one evaluation of `f` and `g` costs, before the
     /// parameter-only ones are set apart.
     pub fn operation_count(&self) -> usize {
@@ -251,20 +246,9 @@ impl Plant {
         (self.one, self.one_x, self.one_u) = (one, xs, us);
     }
 
-    /// `L` copies of this plant's evaluation state, to integrate `L` runs in lockstep with
-    /// [`advance_lanes`](Self::advance_lanes).
-    pub fn lanes<const L: usize>(&self) -> Lanes<L> {
-        let n = self.states;
-        Lanes {
-            registers: self.one.registers.iter().map(|&[v]| [v; L]).collect(),
-            k: std::array::from_fn(|_| vec![[0.0; L]; n]),
-            disturbances: vec![0.0; self.disturbance_count],
-        }
-    }
-
     /// The evaluation state of `L` runs in lockstep on these plants (one model's, each
     /// with its own parameters), lane `l` `plants[l]`'s; lanes past the plants given
-    /// repeat the last one.
+    /// repeat the last one. Integrated by [`advance_lanes`](Self::advance_lanes).
     ///
     /// Panics if a plant is not laid out as the first one (another model's tape).
     pub fn lanes_of<const L: usize>(plants: &[&Plant]) -> Lanes<L> {

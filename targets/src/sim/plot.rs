@@ -95,6 +95,21 @@ pub(crate) fn prepare(path: &Path) -> Result<Format, String> {
     Ok(format)
 }
 
+/// A chart's legend in the figures' style: a light box at `position`, labels in `size`.
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    size: u32,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(("sans-serif", size))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .draw()
+}
+
 /// Run `i`'s curve of `values`, in its controller's colour.
 fn line(i: usize, trace: &Trace, values: &[f64]) -> Series {
     Series {
@@ -343,13 +358,7 @@ fn draw<DB: DrawingBackend>(
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(3)));
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 18))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 18)?;
     }
     root.present()?;
     Ok(())

@@ -330,14 +330,10 @@ impl Simulation {
     /// the same timing and the same disturbances.
     pub fn shares_lanes_with(&self, other: &Simulation) -> bool {
         let (a, b) = (&self.scenario, &other.scenario);
-        let same_drives = a.disturbances.len() == b.disturbances.len()
-            && a.disturbances.iter().zip(&b.disturbances).all(|(x, y)| {
-                x.name == y.name && x.targets == y.targets && x.scale == y.scale && x.profile == y.profile
-            });
         self.plant_name == other.plant_name
             && self.plant.shape() == other.plant.shape()
             && (a.sample_time, a.samples, a.substeps) == (b.sample_time, b.samples, b.substeps)
-            && same_drives
+            && a.disturbances == b.disturbances
     }
 
     /// `L` runs in lockstep: each sample, every run still going samples and steps its
@@ -407,7 +403,7 @@ impl Simulation {
         plants: &mut [&mut dyn NativePlant],
     ) -> Vec<Trace> {
         let sc = &self.scenario;
-        let shape = (self.plant.states(), self.plant.inputs(), self.plant.disturbances());
+        let shape = self.plant.shape();
         for plant in plants.iter() {
             assert_eq!(
                 plant.shape(),

@@ -36,6 +36,12 @@ pub const DEFAULT_COUNTER_BITS: u32 = 24;
 /// The default low-pass cutoff of a velocity estimate, Hz.
 pub const DEFAULT_CUTOFF_HZ: f64 = 50.0;
 
+/// An encoder's jump bound when the scenario gives none: a quarter turn per sample, far
+/// beyond any real motion and short of aliasing, within what the counter's bits hold.
+pub fn default_max_jump(counts_per_rev: u32, counter_bits: u32) -> u32 {
+    (counts_per_rev / 4).clamp(1, (1u32 << (counter_bits - 1)) - 1)
+}
+
 /// A checked scenario: names resolved to indices, numbers checked.
 #[derive(Clone, Debug)]
 pub struct Scenario {
@@ -84,7 +90,7 @@ pub struct Reference {
 /// One profile driving a disturbance and, optionally, others with its derivatives:
 /// `targets[k]` is the plant disturbance (index) that receives the profile's `k`-th
 /// derivative.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct DisturbanceDrive {
     /// The disturbance the profile is named after (its `[disturbance.NAME]` table).
     pub name: String,
@@ -344,12 +350,7 @@ impl Resolver<'_> {
         initial: &mut [f64],
     ) {
         let plant = self.plant;
-        let mut values = plant.default_symbol_values();
-        for (name, v) in params {
-            if let Some(p) = plant.param(name) {
-                values[p.symbol.0 as usize] = *v;
-            }
-        }
+        let values = plant.symbol_values_with(params);
         let n = plant.states.len();
         let mut held = vec![false; n + plant.inputs.len()];
         let mut start = plant.operating_state(&values);
@@ -635,8 +636,7 @@ impl Resolver<'_> {
         let (counts, bits) = (counts? as u32, bits?);
         let max_jump = match &e.max_jump_counts {
             Some(j) => self.integer(&format!("{key}.max_jump_counts"), j, 1, (1i64 << (bits - 1)) - 1)? as u32,
-            // A quarter turn per sample: far beyond any real motion, short of aliasing.
-            None => (counts / 4).clamp(1, (1u32 << (bits - 1)) - 1),
+            None => default_max_jump(counts, bits),
         };
         let estimator = match (&e.estimator, velocity) {
             (Some(spec), Some(_)) => self.estimator(&format!("{key}.estimator"), spec)?,

@@ -9,7 +9,7 @@
 
 use super::report::{FIGURES, Header, Report};
 use super::runs::{Envelope, Results};
-use crate::sim::plot::{COLOURS, Format, prepare, tick};
+use crate::sim::plot::{COLOURS, Format, legend, prepare, tick};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -118,13 +118,7 @@ fn draw_ecdf<DB: DrawingBackend>(
             .label("the bound")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .label_font(("sans-serif", 18))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .draw()
+    legend(&mut chart, SeriesLabelPosition::LowerRight, 18)
 }
 
 /// The two factors the ranking weighs most, over all controllers (None with fewer than
@@ -196,13 +190,7 @@ fn draw_maps<DB: DrawingBackend>(
             )?
             .label("failed")
             .legend(|(x, y)| Cross::new((x + 10, y), 4, FAIL.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 16))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 16)?;
     }
     Ok(())
 }

@@ -171,15 +171,13 @@ impl Sweep {
 pub fn perturbation<'t>(targets: impl Iterator<Item = &'t Target>, draw: &Draw) -> Perturbation {
     let mut p = Perturbation::default();
     for (target, &v) in targets.zip(&draw.values) {
-        {
-            match target {
-                Target::Param(name) => p.params.push((name.clone(), v)),
-                Target::Initial(name) => p.initial.push((name.clone(), v)),
-                Target::Disturbance(name) => p.disturbances.push((name.clone(), v)),
-                // Checked to be whole and in range when read.
-                Target::CountsPerRev => p.counts_per_rev = Some(v as u32),
-                Target::Noise => p.noise = Some(Noise { std: v, seed: draw.noise_seed.unwrap_or(0) }),
-            }
+        match target {
+            Target::Param(name) => p.params.push((name.clone(), v)),
+            Target::Initial(name) => p.initial.push((name.clone(), v)),
+            Target::Disturbance(name) => p.disturbances.push((name.clone(), v)),
+            // Checked to be whole and in range when read.
+            Target::CountsPerRev => p.counts_per_rev = Some(v as u32),
+            Target::Noise => p.noise = Some(Noise { std: v, seed: draw.noise_seed.unwrap_or(0) }),
         }
     }
     p
