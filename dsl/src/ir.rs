@@ -360,18 +360,18 @@ fn lower_controller(
 ) -> ControllerIr {
     let channels = channels(model, analysis, reference, integral);
     let output_names: Vec<&str> = model.outputs.iter().map(|o| o.name.as_str()).collect();
-    let gains = c.law.gains(&output_names);
+    let gains = c.law.kind().gains(&output_names);
     let (program, finish, labels) = match &c.law {
-        Law::Fl { integral, poly } => lower_fl(model, &channels, decoupling, *integral, poly),
-        Law::Sta { integral, surface, w, a, equivalent } => {
+        Law::Fl(law) => lower_fl(model, &channels, decoupling, law.integral, &law.poly),
+        Law::Sta(law) => {
             let finish = Finish::Sta {
-                a: a.clone(),
-                w: w.clone(),
-                integral: integral.then(|| surface.iter().map(|s| s.coefficients[0]).collect()),
+                a: law.a.clone(),
+                w: law.w.clone(),
+                integral: law.integral.then(|| law.surface.iter().map(|s| s.coefficients[0]).collect()),
             };
-            lower_sta(model, &channels, decoupling, surface, *equivalent, finish)
+            lower_sta(model, &channels, decoupling, &law.surface, law.equivalent, finish)
         }
-        Law::Pid { on, rate, kp, ki, kd, .. } => lower_pid(model, &channels, (*on, *rate), [*kp, *ki, *kd]),
+        Law::Pid(law) => lower_pid(model, &channels, (law.on, law.rate), [law.kp, law.ki, law.kd]),
     };
     debug_assert_eq!(program.outputs.len(), finish.outputs(channels.len()).e0.end);
     ControllerIr { controller: c.clone(), program, finish, inverse: decoupling.inverse, gains, labels }

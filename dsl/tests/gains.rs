@@ -8,9 +8,9 @@ use liectl_dsl::synth::Law;
 
 fn coefficients(law: &Law) -> Vec<f64> {
     match law {
-        Law::Fl { poly, .. } => poly[0].coefficients.iter().map(|c| c.to_f64()).collect(),
-        Law::Sta { surface, .. } => surface[0].coefficients.iter().map(|c| c.to_f64()).collect(),
-        Law::Pid { .. } => unreachable!(),
+        Law::Fl(fl) => fl.poly[0].coefficients.iter().map(|c| c.to_f64()).collect(),
+        Law::Sta(sta) => sta.surface[0].coefficients.iter().map(|c| c.to_f64()).collect(),
+        Law::Pid(_) => unreachable!(),
     }
 }
 
@@ -52,13 +52,13 @@ fn paper_gains() {
     assert_close(&coefficients(&by_name("sm").law), &[p * w * w, w * w + 2.0 * p * xi * w, p + 2.0 * xi * w, 1.0]);
     // ISM: (s^2 + 2*1.5*20 s + 20^2)^2, the correct form of eq (15).
     assert_close(&coefficients(&by_name("ism").law), &squared_quadratic(1.5, 20.0));
-    let Law::Sta { w, a: a_gain, equivalent, .. } = &by_name("ism").law else { panic!() };
-    assert_eq!((w[0], a_gain[0], *equivalent), (Number::int(2789600), Number::int(7000), false));
-    let Law::Pid { kp, ki, kd, on_name, .. } = &by_name("pid").law else { panic!() };
-    assert_eq!((kp.to_f64(), ki.to_f64(), kd.to_f64(), on_name.as_str()), (40.0, 10.0, 2.0, "theta1"));
+    let Law::Sta(ism) = &by_name("ism").law else { panic!() };
+    assert_eq!((ism.w[0], ism.a[0], ism.equivalent), (Number::int(2789600), Number::int(7000), false));
+    let Law::Pid(pid) = &by_name("pid").law else { panic!() };
+    assert_eq!((pid.kp.to_f64(), pid.ki.to_f64(), pid.kd.to_f64(), pid.on_name.as_str()), (40.0, 10.0, 2.0, "theta1"));
     // The exact expansion: 2*1.4*45 is 126 exactly, not 125.99999999999999.
-    let Law::Fl { poly, .. } = &by_name("fl").law else { panic!() };
-    assert_eq!(poly[0].coefficients[3], Number::int(252));
+    let Law::Fl(fl) = &by_name("fl").law else { panic!() };
+    assert_eq!(fl.poly[0].coefficients[3], Number::int(252));
 }
 
 /// Proposition 1's design from `delta`: the gains make Q0 + delta Q1 the identity (the
@@ -69,10 +69,10 @@ fn super_twisting_gains_from_delta() {
                 controller c : sta { surface = s + 5; delta = 10; kappa1 = 200; kappa2 = 3 }\n";
     let file = liectl_dsl::source::SourceFile::new("m.lie", text);
     let a = common::analyzed(&file);
-    let Law::Sta { w, a: a_gain, .. } = &a.controllers[0].law else { panic!() };
+    let Law::Sta(sta) = &a.controllers[0].law else { panic!() };
     let (delta, k1, k2) = (Number::int(10), Number::int(200), Number::int(3));
     let k3 = k2.sub(Number::ONE).div(Number::int(2).mul(delta));
-    let (w, a_gain) = (w[0], a_gain[0]);
+    let (w, a_gain) = (sta.w[0], sta.a[0]);
     // Q0 = [a k1 - W k2, -(k1 + a k2 - W k3)/2; ., k2], Q1 = [k2 - 2 k3, 0; 0, -2 k3].
     let q11 = a_gain.mul(k1).sub(w.mul(k2)).add(delta.mul(k2.sub(Number::int(2).mul(k3))));
     let q12 = k1.add(a_gain.mul(k2)).sub(w.mul(k3));

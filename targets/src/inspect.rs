@@ -357,18 +357,18 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>, ex
         .map(|c| {
             use liectl_dsl::synth::Law;
             // One polynomial, or one per output: `y1: s^4 + ...; y2: ...`.
-            let polynomial = c.law.polynomials().map(|polys| {
+            let polynomial = c.law.kind().polynomials().map(|polys| {
                 if polys.len() == 1 {
                     return polys[0].display();
                 }
                 let outputs = model.outputs.iter();
                 outputs.zip(polys).map(|(o, p)| format!("{}: {}", o.name, p.display())).collect::<Vec<_>>().join("; ")
             });
-            let kind = c.law.kind_name();
+            let kind = c.law.kind().name();
             let names: Vec<&str> = model.outputs.iter().map(|o| o.name.as_str()).collect();
-            let mut gains: Vec<(String, f64)> = c.law.gains(&names).into_iter().map(|(n, v)| (n, v.to_f64())).collect();
-            if let Law::Sta { equivalent, .. } = &c.law {
-                gains.push(("equivalent".into(), if *equivalent { 1.0 } else { 0.0 }));
+            let mut gains: Vec<(String, f64)> = c.law.kind().gains(&names).into_iter().map(|(n, v)| (n, v.to_f64())).collect();
+            if let Law::Sta(sta) = &c.law {
+                gains.push(("equivalent".into(), if sta.equivalent { 1.0 } else { 0.0 }));
             }
             if names.len() > 1 {
                 gains.push(("min_rcond".into(), c.min_rcond.to_f64()));

@@ -22,9 +22,6 @@ use crate::syntax::ast::{self, Expr, ExprKind, ItemKind};
 use lower::{Lowerer, Resolved, quoted_list};
 use std::collections::{HashMap, HashSet};
 
-/// The controller kinds the synthesis knows.
-pub const CONTROLLER_KINDS: &[&str] = &["fl", "sta", "pid"];
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Kind {
     Param,
@@ -952,10 +949,11 @@ impl<'a> Checker<'a> {
                 );
                 continue;
             }
-            if !CONTROLLER_KINDS.contains(&kind.name.as_str()) {
+            let kinds: Vec<&str> = crate::synth::KINDS.iter().map(|k| k.name).collect();
+            if !kinds.contains(&kind.name.as_str()) {
                 let mut d = Diagnostic::error(format!("unknown controller kind `{}`", kind.name))
-                    .at(kind.span, format!("the kinds are {}", quoted_list(CONTROLLER_KINDS)));
-                if let Some(near) = nearest(&kind.name, CONTROLLER_KINDS.iter().copied()) {
+                    .at(kind.span, format!("the kinds are {}", quoted_list(&kinds)));
+                if let Some(near) = nearest(&kind.name, kinds.iter().copied()) {
                     d = d.help(format!("did you mean `{near}`?"));
                 }
                 self.diags.push(d);

@@ -17,8 +17,8 @@ impl Controller {
     /// The fastest pole (its magnitude, rad/s) of a feedback-linearizing block's
     /// polynomials, over its outputs; None for other laws.
     pub fn fastest_pole(&self) -> Option<f64> {
-        let Law::Fl { poly, .. } = &self.law else { return None };
-        let magnitudes = poly.iter().filter_map(|p| p.roots()).flatten().map(|(re, im)| re.hypot(im));
+        let Law::Fl(law) = &self.law else { return None };
+        let magnitudes = law.poly.iter().filter_map(|p| p.roots()).flatten().map(|(re, im)| re.hypot(im));
         magnitudes.fold(None, |best: Option<f64>, m| Some(best.map_or(m, |b| b.max(m))))
     }
 
