@@ -52,6 +52,6 @@ fn macro_expansion(bencher: divan::Bencher, arg: &str) {
     }
     bencher.bench(|| {
         let compiled = liectl_dsl::compile(divan::black_box(&file), &Options::default()).expect("valid");
-        liectl_dsl::emit::module(&compiled, name, liectl_dsl::emit::Mode::Macro, None)
+        liectl_dsl::emit::module(&compiled, name, None)
     });
 }

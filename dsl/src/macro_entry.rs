@@ -8,7 +8,7 @@
 //! path reaches `liectl emit` output or snapshots.
 
 use crate::diag::{Diagnostics, render_plain};
-use crate::emit::{self, Mode};
+use crate::emit;
 use crate::lie::Options;
 use crate::source::SourceFile;
 use proc_macro2::{Span, TokenStream};
@@ -44,7 +44,7 @@ fn from_path(path: &syn::LitStr) -> TokenStream {
     let tracked = full.display().to_string();
     match crate::compile(&file, &Options::default()) {
         Ok(compiled) => {
-            let module = emit::module(&compiled, &relative, Mode::Macro, None);
+            let module = emit::module(&compiled, &relative, None);
             let notes = notes(&compiled, path.span());
             quote! {
                 #module
@@ -63,7 +63,7 @@ fn inline(input: TokenStream) -> TokenStream {
     let file = SourceFile::new("model! input", text);
     match crate::compile(&file, &Options::default()) {
         Ok(compiled) => {
-            let module = emit::module(&compiled, "model! { ... }", Mode::Macro, None);
+            let module = emit::module(&compiled, "model! { ... }", None);
             let span = spans.first().map_or_else(Span::call_site, |&(_, s)| s);
             let notes = notes(&compiled, span);
             quote!(#module #notes)

@@ -18,15 +18,19 @@ fn paper_model_code() {
     }
 }
 
-/// Every example's code is valid Rust, in both modes.
+/// Every example's code is valid Rust, and `liectl emit`'s file (its statements written
+/// as text) is, but for its comments, what `model!` expands to.
 #[test]
 fn every_example_emits_valid_rust() {
     for path in common::example_files() {
         let file = common::load(&path);
         let compiled = liectl_dsl::compile(&file, &Default::default()).expect("compiles");
-        emit::file(&compiled, &file.name, None).unwrap_or_else(|e| panic!("{}: {e}", file.name));
-        let tokens = emit::module(&compiled, &file.name, emit::Mode::Macro, None);
-        syn::parse2::<syn::File>(tokens).unwrap_or_else(|e| panic!("{}: {e}", file.name));
+        let code = emit::file(&compiled, &file.name, None).unwrap_or_else(|e| panic!("{}: {e}", file.name));
+        let emitted = syn::parse_file(&code).unwrap_or_else(|e| panic!("{}: {e}", file.name));
+        let tokens = emit::module(&compiled, &file.name, None);
+        let expanded = syn::parse2::<syn::File>(tokens).unwrap_or_else(|e| panic!("{}: {e}", file.name));
+        let same = prettyplease::unparse(&emitted) == prettyplease::unparse(&expanded);
+        assert!(same, "{}: the emitted file is not the macro's module", file.name);
     }
 }
 

@@ -16,14 +16,14 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     let exprs = &model.exprs;
     let ir = &compiled.ir;
     let ty = names::controller_type(&c.controller.type_name);
-    let mut scope = Scope { symbols: base.symbols.clone() };
+    let mut scope = base.clone();
     for (k, &s) in ir.reference_symbols.iter().enumerate() {
-        scope.symbols.insert(s, quote!(reference[#k]));
+        scope.bind(s, format!("reference[{k}usize]"));
     }
     let m = model.outputs.len();
     let mimo = m > 1;
     for (i, &s) in ir.integral_symbols.iter().enumerate() {
-        scope.symbols.insert(s, quote!(internal.integral[#i]));
+        scope.bind(s, format!("internal.integral[{i}usize]"));
     }
     // Parameter-only work is done once, in `new` and `set_params`, not at every step.
     let params: std::collections::HashSet<_> = model.fixed_symbols().into_iter().collect();

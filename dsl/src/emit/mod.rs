@@ -1,9 +1,10 @@
 //! Code generation: a compiled model as one Rust module of `no_std`, allocation-free
 //! code that names only `::core` and `::liectl_runtime`.
 //!
-//! `module` gives the tokens; the macro (`macro_entry`) expands them, `liectl emit`
-//! formats them with prettyplease. In [`Mode::Emit`] the statements carry `#[comment]`
-//! attributes, which prettyplease prints as `//` comments and rustc would reject.
+//! `module` gives the tokens, which the macro (`macro_entry`) expands; `file` gives the
+//! formatted file `liectl emit` writes: the module formatted by prettyplease around
+//! placeholders, and the statements of its programs, with `//` comments, written as
+//! text in their place (`program`).
 
 mod controller;
 pub mod names;
@@ -13,14 +14,14 @@ mod program;
 use crate::Compiled;
 use crate::sym::{ExprId, Program, SymbolId};
 use proc_macro2::TokenStream;
-use program::Scope;
+use program::{Bodies, Scope};
 use quote::quote;
 use std::collections::HashMap;
 
 /// Who the code is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Mode {
-    /// Expanded by `model!`: no comment attributes.
+enum Mode {
+    /// Expanded by `model!`: no comments.
     Macro,
     /// Written by `liectl emit` (and snapshotted): `//` comments in the function bodies.
     Emit,
@@ -35,9 +36,24 @@ pub enum Float {
     F64,
 }
 
-/// The whole module for a compiled model; `source_name` is the model file as the user
-/// named it (for the docs).
-pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<Float>) -> TokenStream {
+/// The whole module for a compiled model, as `model!` expands it; `source_name` is the
+/// model file as the user named it (for the docs).
+pub fn module(compiled: &Compiled, source_name: &str, float: Option<Float>) -> TokenStream {
+    tokens(compiled, source_name, float, None)
+}
+
+/// The module as a formatted Rust file (what `liectl emit` writes).
+pub fn file(compiled: &Compiled, source_name: &str, float: Option<Float>) -> Result<String, syn::Error> {
+    let bodies = Bodies::default();
+    let tokens = tokens(compiled, source_name, float, Some(bodies.clone()));
+    let file: syn::File = syn::parse2(tokens)?;
+    Ok(program::splice(&prettyplease::unparse(&file), &bodies.borrow()))
+}
+
+/// The module's tokens; with `bodies`, the statements of its programs are placeholders
+/// and their text goes to `bodies`.
+fn tokens(compiled: &Compiled, source_name: &str, float: Option<Float>, bodies: Option<Bodies>) -> TokenStream {
+    let mode = if bodies.is_some() { Mode::Emit } else { Mode::Macro };
     let model = &compiled.analyzed.model;
     let name = names::module(&model.name);
     let title = model.title.clone().unwrap_or_else(|| model.name.clone());
@@ -55,7 +71,7 @@ pub fn module(compiled: &Compiled, source_name: &str, mode: Mode, float: Option<
         }
     });
     let params = params_struct(compiled);
-    let base = base_scope(compiled);
+    let base = base_scope(compiled, bodies);
     let functions = model_functions(compiled, &base, mode);
     let plant = plant::plant(compiled, &base, mode);
     let controllers: Vec<TokenStream> =
@@ -195,10 +211,9 @@ fn model_functions(compiled: &Compiled, base: &Scope, mode: Mode) -> (TokenStrea
     let lie_doc = doc_lines(&lie_docs(compiled));
 
     let with_disturbances = ir.dynamics_with_disturbances.as_ref().map(|program| {
-        let mut scope = base_scope(compiled);
+        let mut scope = base.clone();
         for d in &model.disturbances {
-            let local = names::local(&d.name);
-            scope.symbols.insert(d.symbol, quote!(#local));
+            scope.bind(d.symbol, names::local(&d.name).to_string());
         }
         let body = function_body(compiled, program, &scope, mode, &[], "x' = f(x, d) + g(x, d) u");
         let values = program_outputs(exprs, program, &scope);
@@ -258,20 +273,18 @@ fn model_functions(compiled: &Compiled, base: &Scope, mode: Mode) -> (TokenStrea
 
 /// Parameters as `p.NAME`, constants kept as symbols as their numbers, states as their
 /// own names (bound from `x`), inputs from `u`.
-fn base_scope(compiled: &Compiled) -> Scope {
+fn base_scope(compiled: &Compiled, bodies: Option<Bodies>) -> Scope {
     let model = &compiled.analyzed.model;
     let mut scope = Scope::default();
+    scope.bodies = bodies;
     for p in &model.params {
-        let f = names::field(&p.name);
-        scope.symbols.insert(p.symbol, quote!(p.#f));
+        scope.bind(p.symbol, format!("p.{}", names::field(&p.name)));
     }
     for (symbol, value) in model.const_symbols() {
-        let literal = f64_literal(value.to_f64());
-        scope.symbols.insert(symbol, quote!(T::from_f64(#literal)));
+        scope.bind(symbol, program::constant_text(value));
     }
     for v in model.states.iter().chain(&model.inputs) {
-        let local = names::local(&v.name);
-        scope.symbols.insert(v.symbol, quote!(#local));
+        scope.bind(v.symbol, names::local(&v.name).to_string());
     }
     scope
 }
@@ -404,9 +417,3 @@ pub(crate) fn operations(n: usize) -> String {
     format!("{n} operation{} after CSE", if n == 1 { "" } else { "s" })
 }
 
-/// The module as a formatted Rust file (what `liectl emit` writes).
-pub fn file(compiled: &Compiled, source_name: &str, float: Option<Float>) -> Result<String, syn::Error> {
-    let tokens = module(compiled, source_name, Mode::Emit, float);
-    let file: syn::File = syn::parse2(tokens)?;
-    Ok(prettyplease::unparse(&file))
-}

@@ -20,10 +20,9 @@ pub fn plant(compiled: &Compiled, base: &Scope, mode: Mode) -> TokenStream {
     let ir = &compiled.ir.plant;
     let program = &ir.program;
     let n = model.states.len();
-    let mut scope = Scope { symbols: base.symbols.clone() };
+    let mut scope = base.clone();
     for d in &model.disturbances {
-        let local = names::local(&d.name);
-        scope.symbols.insert(d.symbol, quote!(#local));
+        scope.bind(d.symbol, names::local(&d.name).to_string());
     }
     let hoisted = Hoisted::new(program, |s| !ir.varying.contains(&s));
     let mut step_comments = HashMap::new();

@@ -1,35 +1,63 @@
 //! A straight-line [`Program`] as Rust statements: one `let` per instruction (in blocks
 //! for a long program, see [`chunked`]), operands written through a [`Scope`] that says
 //! what each symbol is called in the function.
+//!
+//! The statements are written as text, the way prettyplease prints them. For `model!`
+//! the text is read into tokens; for `liectl emit` (a scope with [`Bodies`]) it is kept
+//! aside, a placeholder statement stands in the tokens, and [`splice`] puts the text in
+//! the formatted file: the bulk of a file is never parsed and printed again.
 
 use super::names;
 use crate::sym::{Exprs, Func, Number, Op, Operand, Program, SymbolId};
 use proc_macro2::TokenStream;
 use quote::quote;
+use std::cell::RefCell;
 use std::collections::HashMap;
+use std::fmt::Write;
+use std::rc::Rc;
+
+/// The statement blocks of a file being emitted, in order: the n-th is where the
+/// placeholder `__liectl_statements!(n);` stands.
+pub type Bodies = Rc<RefCell<Vec<String>>>;
+
+/// The placeholder's macro name (no model name can start with two underscores and
+/// `liectl`, and nothing else writes it).
+const PLACEHOLDER: &str = "__liectl_statements!";
 
 /// What each symbol is in the function being generated.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub struct Scope {
-    pub symbols: HashMap<SymbolId, TokenStream>,
+    /// Each symbol's expression, as text and as tokens.
+    symbols: HashMap<SymbolId, (String, TokenStream)>,
+    /// Where the statements go as text (`liectl emit`); `None` for `model!`.
+    pub bodies: Option<Bodies>,
 }
 
 impl Scope {
+    /// Symbol `s` is the expression `text` (such as `p.Ja` or `reference[0usize]`).
+    pub fn bind(&mut self, s: SymbolId, text: impl Into<String>) {
+        let text = text.into();
+        let tokens = text.parse().unwrap_or_else(|_| quote!(::core::compile_error!("a generated name")));
+        self.symbols.insert(s, (text, tokens));
+    }
+
     pub fn operand(&self, exprs: &Exprs, o: Operand) -> TokenStream {
         match o {
-            Operand::Const(n) => constant(n),
-            Operand::Temp(i) => {
-                let t = names::temp(i);
-                quote!(#t)
-            }
+            Operand::Symbol(s) if self.symbols.contains_key(&s) => self.symbols[&s].1.clone(),
+            _ => self.text(exprs, o).parse().expect("an operand"),
+        }
+    }
+
+    /// The operand as text.
+    fn text(&self, exprs: &Exprs, o: Operand) -> String {
+        match o {
+            Operand::Const(n) => constant_text(n),
+            Operand::Temp(i) => names::temp(i).to_string(),
             Operand::Symbol(s) => match self.symbols.get(&s) {
-                Some(tokens) => tokens.clone(),
-                None => {
-                    // Every program symbol is bound by its caller; a gap is a compiler bug,
-                    // and the generated code then fails to compile, naming it.
-                    let name = format!("unbound symbol {}", exprs.symbol_name(s));
-                    quote!(::core::compile_error!(#name))
-                }
+                Some((text, _)) => text.clone(),
+                // Every program symbol is bound by its caller; a gap is a compiler bug,
+                // and the generated code then fails to compile, naming it.
+                None => format!("::core::compile_error!({:?})", format!("unbound symbol {}", exprs.symbol_name(s))),
             },
         }
     }
@@ -101,39 +129,26 @@ impl Hoisted {
 /// A numeric constant as `T::from_f64(...)` (exact to f64; rustc folds the conversion;
 /// `T` is bound by `::liectl_runtime::Real` wherever generated code names a constant).
 pub fn constant(n: Number) -> TokenStream {
+    constant_text(n).parse().expect("a constant")
+}
+
+pub fn constant_text(n: Number) -> String {
     let v = n.to_f64();
-    let lit = if v.is_finite() {
-        proc_macro2::Literal::f64_unsuffixed(v).into_token_stream_checked()
+    let literal = if v.is_finite() {
+        proc_macro2::Literal::f64_unsuffixed(v).to_string()
     } else if v.is_nan() {
-        quote!(f64::NAN)
+        "f64::NAN".into()
     } else if v > 0.0 {
-        quote!(f64::INFINITY)
+        "f64::INFINITY".into()
     } else {
-        quote!(f64::NEG_INFINITY)
+        "f64::NEG_INFINITY".into()
     };
-    quote!(T::from_f64(#lit))
-}
-
-trait IntoTokens {
-    fn into_token_stream_checked(self) -> TokenStream;
-}
-
-impl IntoTokens for proc_macro2::Literal {
-    fn into_token_stream_checked(self) -> TokenStream {
-        let text = self.to_string();
-        // A negative literal needs its sign outside the literal token.
-        if let Some(rest) = text.strip_prefix('-') {
-            let lit: proc_macro2::Literal = rest.parse().expect("a float literal");
-            quote!(-#lit)
-        } else {
-            quote!(#self)
-        }
-    }
+    format!("T::from_f64({literal})")
 }
 
 /// The statements computing the instructions of `program` that `emit` selects;
-/// `comments` attaches a `#[comment]` (printed as `//` by prettyplease, in `liectl emit`
-/// only) before the instruction with that index.
+/// `comments` attaches a `//` comment (in `liectl emit` only) before the instruction
+/// with that index.
 pub fn statements(
     exprs: &Exprs,
     program: &Program,
@@ -156,79 +171,96 @@ pub fn statements(
     // Each statement, at the instruction it is emitted for, with the temporaries it
     // defines (and their instructions).
     let mut statements: Vec<Statement> = Vec::new();
-    let mut out = TokenStream::new();
+    let comment = |text: &mut String, i: usize| {
+        if let Some(c) = comments.get(&i) {
+            let _ = writeln!(text, "// {c}");
+        }
+    };
     for (i, op) in program.instructions.iter().enumerate() {
         if !emit[i] {
             continue;
         }
-        let t = names::temp(i as u32);
-        let o = |x: Operand| scope.operand(exprs, x);
+        let o = |x: Operand| scope.text(exprs, x);
+        let mut text = String::new();
         if let (Some(&(s, c)), Op::Call(_, a)) = (pairs.get(&i), *op) {
             if i == s.max(c) {
                 continue;
             }
-            for k in [s, c] {
-                if let Some(text) = comments.get(&k) {
-                    let text = format!(" {text}");
-                    out.extend(quote!(#[comment = #text]));
-                }
-            }
-            let (ts, tc, a) = (names::temp(s as u32), names::temp(c as u32), o(a));
-            out.extend(quote!(let (#ts, #tc): (T, T) = ::liectl_runtime::math::sin_cos(#a);));
-            statements.push(Statement { at: i, tokens: std::mem::take(&mut out), defines: vec![(s, ts), (c, tc)] });
+            comment(&mut text, s);
+            comment(&mut text, c);
+            let (ts, tc) = (names::temp(s as u32), names::temp(c as u32));
+            let _ = writeln!(text, "let ({ts}, {tc}): (T, T) = ::liectl_runtime::math::sin_cos({});", o(a));
+            statements.push(Statement { at: i, text, defines: vec![(s, ts.to_string()), (c, tc.to_string())] });
             continue;
         }
         let value = match *op {
-            Op::Add(a, b) => {
-                let (a, b) = (o(a), o(b));
-                quote!(#a + #b)
-            }
-            Op::Sub(a, b) => {
-                let (a, b) = (o(a), o(b));
-                quote!(#a - #b)
-            }
-            Op::Mul(a, b) => {
-                let (a, b) = (o(a), o(b));
-                quote!(#a * #b)
-            }
-            Op::Div(a, b) => {
-                let (a, b) = (o(a), o(b));
-                quote!(#a / #b)
-            }
-            Op::Neg(a) => {
-                let a = o(a);
-                quote!(-#a)
-            }
-            Op::Sqrt(a) => {
-                let a = o(a);
-                quote!(::liectl_runtime::math::sqrt(#a))
-            }
-            Op::Powf(a, b) => {
-                let (a, b) = (o(a), o(b));
-                quote!(::liectl_runtime::math::powf(#a, #b))
-            }
-            Op::Call(f, a) => {
-                let a = o(a);
-                let f = function(f);
-                quote!(::liectl_runtime::math::#f(#a))
-            }
+            Op::Add(a, b) => format!("{} + {}", o(a), o(b)),
+            Op::Sub(a, b) => format!("{} - {}", o(a), o(b)),
+            Op::Mul(a, b) => format!("{} * {}", o(a), o(b)),
+            Op::Div(a, b) => format!("{} / {}", o(a), o(b)),
+            Op::Neg(a) => format!("-{}", o(a)),
+            Op::Sqrt(a) => format!("::liectl_runtime::math::sqrt({})", o(a)),
+            Op::Powf(a, b) => format!("::liectl_runtime::math::powf({}, {})", o(a), o(b)),
+            Op::Call(f, a) => format!("::liectl_runtime::math::{}({})", f.name(), o(a)),
         };
-        if let Some(text) = comments.get(&i) {
-            let text = format!(" {text}");
-            out.extend(quote!(#[comment = #text]));
-        }
-        out.extend(quote!(let #t: T = #value;));
-        statements.push(Statement { at: i, tokens: std::mem::take(&mut out), defines: vec![(i, t)] });
+        comment(&mut text, i);
+        let t = names::temp(i as u32).to_string();
+        let _ = writeln!(text, "let {t}: T = {value};");
+        statements.push(Statement { at: i, text, defines: vec![(i, t)] });
     }
-    chunked(program, emit, statements)
+    let text = chunked(program, emit, statements);
+    match &scope.bodies {
+        Some(bodies) if !text.is_empty() => {
+            let mut bodies = bodies.borrow_mut();
+            bodies.push(text);
+            let n = proc_macro2::Literal::usize_unsuffixed(bodies.len() - 1);
+            quote!(__liectl_statements!(#n);)
+        }
+        Some(_) => TokenStream::new(),
+        None => text.parse().expect("generated statements"),
+    }
+}
+
+/// The formatted file `skeleton` with each placeholder line replaced by its statements,
+/// indented as the placeholder was.
+pub fn splice(skeleton: &str, bodies: &[String]) -> String {
+    let mut out = String::with_capacity(skeleton.len() + bodies.iter().map(|b| b.len() * 3 / 2).sum::<usize>());
+    for line in skeleton.lines() {
+        let trimmed = line.trim_start();
+        let body = trimmed
+            .strip_prefix(PLACEHOLDER)
+            .and_then(|rest| rest.strip_prefix('(')?.strip_suffix(");")?.parse::<usize>().ok())
+            .and_then(|n| bodies.get(n));
+        let Some(body) = body else {
+            out.push_str(line);
+            out.push('\n');
+            continue;
+        };
+        let indent = &line[..line.len() - trimmed.len()];
+        let mut depth = 0usize;
+        for statement_line in body.lines() {
+            // Chunk blocks (`let t = {` ... `};`) nest one level.
+            if statement_line.starts_with(['}', ')']) {
+                depth = depth.saturating_sub(1);
+            }
+            out.push_str(indent);
+            out.push_str(&"    ".repeat(depth));
+            out.push_str(statement_line);
+            out.push('\n');
+            if !statement_line.starts_with("//") && statement_line.ends_with(['{', '(']) {
+                depth += 1;
+            }
+        }
+    }
+    out
 }
 
 /// One statement of [`statements`]: emitted for instruction `at`, defining the
-/// temporaries of `defines` (instruction, name).
+/// temporaries of `defines` (instruction, name); its text ends with a newline.
 struct Statement {
     at: usize,
-    tokens: TokenStream,
-    defines: Vec<(usize, proc_macro2::Ident)>,
+    text: String,
+    defines: Vec<(usize, String)>,
 }
 
 /// How many statements one block may hold before the statements are grouped.
@@ -240,9 +272,9 @@ const CHUNK: usize = 64;
 /// binding to the enclosing scope, by one tuple `let`, the temporaries read after it (by
 /// a later instruction, one not emitted here, or as an output), and the nesting stays
 /// [`CHUNK`] plus the number of blocks. The values and their order are the same.
-fn chunked(program: &Program, emit: &[bool], statements: Vec<Statement>) -> TokenStream {
+fn chunked(program: &Program, emit: &[bool], statements: Vec<Statement>) -> String {
     if statements.len() <= 16 * CHUNK {
-        return statements.into_iter().map(|s| s.tokens).collect();
+        return statements.into_iter().map(|s| s.text).collect();
     }
     // Per temporary: the last instruction emitted here that reads it, and whether anything
     // else does (an instruction emitted elsewhere, or the caller, through an output).
@@ -265,25 +297,32 @@ fn chunked(program: &Program, emit: &[bool], statements: Vec<Statement>) -> Toke
             read_elsewhere[t as usize] = true;
         }
     }
-    let mut out = TokenStream::new();
+    let mut out = String::new();
     for chunk in statements.chunks(CHUNK) {
         let end = chunk.iter().map(|s| s.at).max().unwrap_or(0);
-        let body: TokenStream = chunk.iter().map(|s| s.tokens.clone()).collect();
-        let live: Vec<&proc_macro2::Ident> = chunk
+        let live: Vec<&str> = chunk
             .iter()
             .flat_map(|s| &s.defines)
             .filter(|&&(i, _)| read_elsewhere[i] || last_read[i] > end)
-            .map(|(_, t)| t)
+            .map(|(_, t)| t.as_str())
             .collect();
-        out.extend(match live.as_slice() {
-            [] => quote!({ #body }),
-            [one] => quote!(let #one = { #body #one };),
-            _ => quote!(let (#(#live),*) = { #body (#(#live),*) };),
-        });
+        // A tuple too long for a line has a name per line, as prettyplease writes it.
+        let tuple = match live.join(", ") {
+            names if names.len() <= 70 => format!("({names})"),
+            _ => format!("(\n{})", live.iter().map(|t| format!("{t},\n")).collect::<String>()),
+        };
+        let (open, close) = match live.as_slice() {
+            [] => ("{".to_string(), "}".to_string()),
+            [one] => (format!("let {one} = {{"), format!("{one}\n}};")),
+            _ => (format!("let {tuple} = {{"), format!("{tuple}\n}};")),
+        };
+        out.push_str(&open);
+        out.push('\n');
+        for s in chunk {
+            out.push_str(&s.text);
+        }
+        out.push_str(&close);
+        out.push('\n');
     }
     out
-}
-
-fn function(f: Func) -> proc_macro2::Ident {
-    proc_macro2::Ident::new(f.name(), proc_macro2::Span::call_site())
 }
