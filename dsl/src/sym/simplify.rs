@@ -513,9 +513,10 @@ impl Exprs {
         if self.expand_failed.get(&e).is_some_and(|&failed| budget <= failed) {
             return None;
         }
-        // Distributing forms at least as many products as the expansion has terms, so an
-        // expression whose terms alone are over the budget is not started.
-        if self.expanded_terms(e) > budget as u64 {
+        let order = self.postorder(&[e], |id| !self.expand_memo.contains_key(&id));
+        // An expansion whose work is over the budget even with no like terms to collect
+        // is not started.
+        if self.expansion_work(&order) > budget as u64 {
             self.note_failed(e, budget);
             return None;
         }
@@ -523,7 +524,6 @@ impl Exprs {
         // Work done: nodes made, and products formed by distributing (each costs a node
         // lookup, and a sum of many terms costs its sorting).
         let mut products = 0usize;
-        let order = self.postorder(&[e], |id| !self.expand_memo.contains_key(&id));
         for id in order {
             if self.expand_memo.contains_key(&id) {
                 continue;
@@ -565,19 +565,45 @@ impl Exprs {
         *failed = (*failed).max(budget);
     }
 
-    /// An upper bound on the number of terms of `e` expanded (saturating): a sum has its
-    /// terms' together, a product their product, an expanded power of a sum its power;
-    /// anything else is one term. Costs the graph, not the expansion.
-    fn expanded_terms(&self, e: ExprId) -> u64 {
-        self.fold(&[e], |_, node, terms: &[u64]| match node {
-            Node::Add(_) => terms.iter().fold(0u64, |a, &b| a.saturating_add(b)),
-            Node::Mul(_) => terms.iter().fold(1u64, |a, &b| a.saturating_mul(b)),
-            Node::Pow(_, x) => match self.as_number(*x).and_then(Number::as_integer) {
-                Some(n) if (2..=MAX_EXPANDED_POWER).contains(&n) => terms[0].saturating_pow(n as u32),
+    /// An upper bound (saturating) on the products [`expand_within`](Self::expand_within)
+    /// forms expanding the nodes of `order` (a postorder, in id order, that stops at
+    /// expanded nodes): a product forms the products of its factors' terms one factor at a
+    /// time, as many as if no like terms were collected; an expanded power of a sum is the
+    /// product of its copies.
+    fn expansion_work(&self, order: &[ExprId]) -> u64 {
+        let mut terms: HashMap<ExprId, u64> = HashMap::default();
+        terms.reserve(order.len());
+        let mut work = 0u64;
+        for &id in order {
+            if let Some(&done) = self.expand_memo.get(&id) {
+                let count = match self.node(done) {
+                    Node::Add(ts) => ts.len() as u64,
+                    _ => 1,
+                };
+                terms.insert(id, count);
+                continue;
+            }
+            let mut distribute = |factors: &mut dyn Iterator<Item = u64>| {
+                factors.fold(1u64, |product, t| {
+                    let product = product.saturating_mul(t);
+                    work = work.saturating_add(product);
+                    product
+                })
+            };
+            let count = match self.node(id) {
+                Node::Add(ts) => ts.iter().fold(0u64, |a, t| a.saturating_add(terms[t])),
+                Node::Mul(fs) => distribute(&mut fs.iter().map(|f| terms[f])),
+                Node::Pow(base, x) => match self.as_number(*x).and_then(Number::as_integer) {
+                    Some(n) if (2..=MAX_EXPANDED_POWER).contains(&n) => {
+                        distribute(&mut std::iter::repeat_n(terms[base], n as usize))
+                    }
+                    _ => 1,
+                },
                 _ => 1,
-            },
-            _ => 1,
-        })[0]
+            };
+            terms.insert(id, count);
+        }
+        work
     }
 
     /// The expanded product of already expanded factors, or `None` if forming it takes
