@@ -5,7 +5,7 @@
 //!
 //! ```text
 //! pub type Fl<T> = Generated<FlLaw, T, STATES, REF_LEN, OUTPUTS>;   generated: the law's docs
-//! impl Law<T, ...> for FlLaw { derive, limits, gains, min_rcond, values }
+//! impl Law<T, ...> for FlLaw { LIMITS, MIN_RCOND, derive, gains, values }
 //! ```
 //!
 //! A step: the inputs checked ([`input_faults`]: the safe output and the flag on a
@@ -25,14 +25,14 @@ pub trait Law<T: Real, const STATES: usize, const REF_LEN: usize, const M: usize
     /// The parameter-only work.
     fn derive(params: &Self::Params) -> Self::Derived;
 
-    /// Each input's limits.
-    fn limits() -> [Limits<T>; M];
+    /// Each input's limits (lo, hi), infinite where the model declares none.
+    const LIMITS: [(f64, f64); M];
+
+    /// The least reciprocal condition number of A(x) a step accepts (several outputs).
+    const MIN_RCOND: f64;
 
     /// The gains the runtime's end of step needs.
     fn gains() -> Gains<T, M>;
-
-    /// The least reciprocal condition number of A(x) a step accepts (several outputs).
-    fn min_rcond() -> T;
 
     /// The step's program on checked inputs: the values the end of step takes, from the
     /// parameters, the derived values, the state, the reference and the internal states.
@@ -110,13 +110,13 @@ where
     /// `reference` y*, y*', ..., y*^(r_i) of each output in turn, `dt` the sample time, s.
     #[inline(always)]
     pub fn step(&mut self, x: &[T; STATES], reference: &[T; REF_LEN], dt: T) -> [T; M] {
-        let limits = L::limits();
+        let limits = L::LIMITS.map(|(lo, hi)| Limits { lo: T::from_f64(lo), hi: T::from_f64(hi) });
         let faults = input_faults(x, reference, dt);
         if !faults.is_empty() {
             return self.law.fault(limits, faults);
         }
         let values = L::values(&self.params, &self.derived, x, reference, &self.law.internal);
-        self.law.finish(&L::gains(), values, L::min_rcond(), dt, limits)
+        self.law.finish(&L::gains(), values, T::from_f64(L::MIN_RCOND), dt, limits)
     }
 }
 

@@ -2,7 +2,9 @@
 //! (`tests/chain.rs`): the N-link arm with elastic joints, N = 1..6, written explicitly
 //! and as a Lagrangian. `compile` is what `model!` and `liectl emit` do before printing
 //! (parse, check, the Lie derivatives, synthesis, lowering, refactoring), `macro_expansion`
-//! all of `model!`'s work up to handing tokens to rustc.
+//! all of `model!`'s work up to handing tokens to rustc, `emit_fl` all of `liectl emit`'s
+//! work for the `fl` block alone (the law CasADi derives and generates in
+//! `scripts/casadi/run.sh`), up to the file's text.
 //!
 //! `cargo bench -p liectl-tests --bench derive`
 
@@ -37,7 +39,22 @@ fn macro_expansion(bencher: divan::Bencher, n: usize) {
     let file = file(n, Form::Explicit);
     bencher.bench(|| {
         let compiled = liectl_dsl::compile(divan::black_box(&file), &Default::default()).expect("valid");
-        liectl_dsl::emit::module(&compiled, &file.name, liectl_dsl::emit::Mode::Macro, None)
+        liectl_dsl::emit::module(&compiled, &file.name, None)
+    });
+}
+
+#[divan::bench(args = LINKS, sample_count = 10)]
+fn emit_fl(bencher: divan::Bencher, n: usize) {
+    let name = format!("chain{n}");
+    let text: String = chain::model(n, Form::Explicit, &name)
+        .lines()
+        .filter(|line| !line.starts_with("controller ifl") && !line.starts_with("controller sta"))
+        .map(|line| format!("{line}\n"))
+        .collect();
+    let file = SourceFile::new(&name, text);
+    bencher.bench(|| {
+        let compiled = liectl_dsl::compile(divan::black_box(&file), &Default::default()).expect("valid");
+        liectl_dsl::emit::file(&compiled, &file.name, None).expect("valid Rust")
     });
 }
 

@@ -64,7 +64,7 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     let derive_body = program::statements(exprs, &c.program, &scope, &derive_comments, invariant);
     let o: Vec<TokenStream> = c.program.outputs.iter().map(|&x| scope.operand(exprs, x)).collect();
     let (gains, values) = (gains(&c.finish), step_values(c, &o, m));
-    let min_rcond = constant(c.controller.min_rcond);
+    let min_rcond = super::f64_literal(c.controller.min_rcond.to_f64());
     let state_bind = {
         let locals: Vec<_> = model.states.iter().map(|s| names::local(&s.name)).collect();
         quote!(let [#(#locals),*] = *x;)
@@ -89,16 +89,11 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
                 [#(#derived),*]
             }
 
-            fn limits() -> [::liectl_runtime::Limits<T>; OUTPUTS] {
-                ::core::array::from_fn(limits::<T>)
-            }
+            const LIMITS: [(f64, f64); OUTPUTS] = INPUT_LIMITS;
+            const MIN_RCOND: f64 = #min_rcond;
 
             fn gains() -> ::liectl_runtime::control::Gains<T, OUTPUTS> {
                 #gains
-            }
-
-            fn min_rcond() -> T {
-                #min_rcond
             }
 
             fn values(

@@ -141,7 +141,7 @@ fn constants(compiled: &Compiled) -> TokenStream {
     }
 }
 
-/// `Params<T>`, its defaults in `f64` and `f32`, and the input limits as `T`.
+/// `Params<T>` and its defaults.
 fn params_struct(compiled: &Compiled) -> TokenStream {
     let model = &compiled.analyzed.model;
     let fields: Vec<_> = model.params.iter().map(|p| names::field(&p.name)).collect();
@@ -150,8 +150,7 @@ fn params_struct(compiled: &Compiled) -> TokenStream {
         .iter()
         .map(|p| format!(" `{}` (default {})", p.name, crate::sym::format_number(p.value)))
         .collect();
-    let defaults64: Vec<TokenStream> = model.params.iter().map(|p| f64_literal(p.value.to_f64())).collect();
-    let defaults32: Vec<TokenStream> = model.params.iter().map(|p| f32_literal(p.value.to_f64() as f32)).collect();
+    let defaults: Vec<TokenStream> = model.params.iter().map(|p| f64_literal(p.value.to_f64())).collect();
     // A model without parameters still has `Params<T>`, which then needs `T` somewhere.
     let (marker_field, marker_init) = if model.params.is_empty() {
         (
@@ -169,23 +168,10 @@ fn params_struct(compiled: &Compiled) -> TokenStream {
             #marker_field
         }
 
-        impl ::core::default::Default for Params<f64> {
+        impl<T: ::liectl_runtime::Real> ::core::default::Default for Params<T> {
             fn default() -> Self {
-                Params { #( #fields: #defaults64, )* #marker_init }
+                Params { #( #fields: T::from_f64(#defaults), )* #marker_init }
             }
-        }
-
-        impl ::core::default::Default for Params<f32> {
-            fn default() -> Self {
-                Params { #( #fields: #defaults32, )* #marker_init }
-            }
-        }
-
-        // What the controllers' steps saturate to (a model without any has no caller).
-        #[allow(dead_code)]
-        fn limits<T: ::liectl_runtime::Real>(input: usize) -> ::liectl_runtime::Limits<T> {
-            let (lo, hi) = INPUT_LIMITS[input];
-            ::liectl_runtime::Limits { lo: T::from_f64(lo), hi: T::from_f64(hi) }
         }
     }
 }
@@ -196,10 +182,7 @@ fn model_functions(compiled: &Compiled, base: &Scope, mode: Mode) -> (TokenStrea
     let model = &compiled.analyzed.model;
     let ir = &compiled.ir;
     let exprs = &model.exprs;
-    let dynamics = function_body(compiled, &ir.dynamics, base, mode, &[], "x' = f(x) + g(x) u");
     let state_bind = bind_array(model.states.iter().map(|s| s.name.as_str()), quote!(x));
-    let input_bind = bind_array(model.inputs.iter().map(|s| s.name.as_str()), quote!(u));
-    let dynamics_outputs = program_outputs(exprs, &ir.dynamics, base);
     let output_body = function_body(compiled, &ir.output, base, mode, &[], "h(x)");
     let output_values = program_outputs(exprs, &ir.output, base);
     let lie_body = function_body(compiled, &ir.lie, base, mode, &[], "L_f^k h and the decoupling matrix");
@@ -210,35 +193,23 @@ fn model_functions(compiled: &Compiled, base: &Scope, mode: Mode) -> (TokenStrea
     let dynamics_doc = doc_lines(&dynamics_docs(compiled));
     let lie_doc = doc_lines(&lie_docs(compiled));
 
-    let with_disturbances = ir.dynamics_with_disturbances.as_ref().map(|program| {
-        let mut scope = base.clone();
-        for d in &model.disturbances {
-            scope.bind(d.symbol, names::local(&d.name).to_string());
-        }
-        let body = function_body(compiled, program, &scope, mode, &[], "x' = f(x, d) + g(x, d) u");
-        let values = program_outputs(exprs, program, &scope);
-        let dist_bind = bind_array(model.disturbances.iter().map(|s| s.name.as_str()), quote!(d));
+    // The plant's functions are its `Plant` (which hoists the parameter-only work) made
+    // for one call.
+    let with_disturbances = (!model.disturbances.is_empty()).then(|| {
         quote! {
             /// The plant with its disturbances `d` (in `disturbance` order), which the
             /// controllers do not see.
             pub fn dynamics_with<T: ::liectl_runtime::Real>(
                 p: &Params<T>, x: &[T; STATES], u: &[T; INPUTS], d: &[T; DISTURBANCES],
             ) -> [T; STATES] {
-                #state_bind
-                #input_bind
-                #dist_bind
-                #body
-                [#(#values),*]
+                ::liectl_runtime::Dynamics::derivative(&Plant::new(*p), x, u, d)
             }
         }
     });
     let dynamics = quote! {
         #dynamics_doc
         pub fn dynamics<T: ::liectl_runtime::Real>(p: &Params<T>, x: &[T; STATES], u: &[T; INPUTS]) -> [T; STATES] {
-            #state_bind
-            #input_bind
-            #dynamics
-            [#(#dynamics_outputs),*]
+            ::liectl_runtime::Dynamics::derivative(&Plant::new(*p), x, u, &[T::ZERO; DISTURBANCES])
         }
 
         #with_disturbances
@@ -313,13 +284,6 @@ fn function_body(
 
 fn program_outputs(exprs: &crate::sym::Exprs, program: &Program, scope: &Scope) -> Vec<TokenStream> {
     program.outputs.iter().map(|&o| scope.operand(exprs, o)).collect()
-}
-
-/// An `f32` literal of exactly `v` (its shortest decimal, which reads back to `v`).
-fn f32_literal(v: f32) -> TokenStream {
-    float_literal(quote!(f32), v.is_infinite(), v < 0.0, || {
-        proc_macro2::Literal::f32_unsuffixed(if v < 0.0 { -v } else { v })
-    })
 }
 
 /// An `f64` literal of exactly `v`.
