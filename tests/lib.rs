@@ -3,8 +3,8 @@
 //! the tests in `tests/*.rs`: the paper's arm (one input and output), Spong's two-link arm
 //! (two, the MIMO stress case), the three-link arm of the benchmark family (`chain.rs`,
 //! three), two masses whose decoupling matrix turns singular, three
-//! inputs whose 3x3 decoupling matrix the steps invert in closed form, and four channels
-//! with a 4x4 one.
+//! inputs whose 3x3 decoupling matrix the steps invert in closed form, four channels
+//! with a 4x4 one, and a mass with Coulomb friction (`sign` and `abs` in its law).
 
 pub mod chain;
 pub mod fuzz;
@@ -16,3 +16,4 @@ liectl_runtime::model!("../examples/three_link_flexible_arm.lie");
 liectl_runtime::model!("models/two_masses.lie");
 liectl_runtime::model!("models/three_inputs.lie");
 liectl_runtime::model!("models/four_channels.lie");
+liectl_runtime::model!("models/coulomb_friction.lie");

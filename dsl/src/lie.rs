@@ -15,7 +15,7 @@ use crate::diag::{Diagnostic, Diagnostics};
 use crate::model::Model;
 use crate::phases::Phases;
 use crate::sym::cost::{Context, EXPAND_BUDGET, EXPAND_LIMIT, FACTOR_LIMIT, NODE_BUDGET};
-use crate::sym::{ExprId, Exprs, Node, Program, SymbolId};
+use crate::sym::{ExprId, Exprs, Func, Node, Program, SymbolId};
 use crate::zero_dynamics::short;
 use crate::zero_test::{self, Verdict, ZeroTest};
 use std::time::Instant;
@@ -413,6 +413,9 @@ fn analyze_output(
             for &e in &lg {
                 context.add(&model.exprs, e);
             }
+            if let Some(d) = kink(model, index, &lf[..k], f, g) {
+                diags.push(d);
+            }
             return Some(OutputAnalysis { name: model.outputs[index].name.clone(), relative_degree: k, lf, lg_lf: lg });
         }
     }
@@ -424,6 +427,55 @@ fn analyze_output(
             .note("the output's derivatives of every order are independent of the inputs, so it has no relative degree")
             .help("choose an output that the actuators move, or check the signs and terms of `g`"),
     );
+    None
+}
+
+/// A warning where the Lie derivatives up to the relative degree (`lf`, L_f^0 h to
+/// L_f^(r-1) h, each differentiated along `f`, the last along `g` too) differentiate a
+/// `abs` or `sign` whose argument the field moves: neither has a derivative where its
+/// argument is 0 (liectl takes abs' = sign and sign' = 0).
+fn kink(model: &mut Model, index: usize, lf: &[ExprId], f: &[ExprId], g: &[Vec<ExprId>]) -> Option<Diagnostic> {
+    let states = model.state_symbols();
+    let along = |field: &[ExprId]| -> Vec<(SymbolId, ExprId)> { states.iter().copied().zip(field.iter().copied()).collect() };
+    let exprs = &mut model.exprs;
+    for (k, &e) in lf.iter().enumerate() {
+        let kinks: Vec<(Func, ExprId)> = exprs
+            .postorder(&[e], |_| true)
+            .into_iter()
+            .filter_map(|id| match *exprs.node(id) {
+                Node::Call(func @ (Func::Abs | Func::Sign), a) => Some((func, a)),
+                _ => None,
+            })
+            .collect();
+        let mut fields = vec![(along(f), format!("L_f^{} {}", k + 1, model.outputs[index].name))];
+        if k + 1 == lf.len() {
+            for (j, gj) in g.iter().enumerate() {
+                let name = format!("L_{} L_f^{k} {}", model.inputs[j].name, model.outputs[index].name);
+                fields.push((along(gj), name));
+            }
+        }
+        for (field, name) in &fields {
+            let Some(&(func, a)) = kinks.iter().find(|&&(_, a)| {
+                let d = exprs.directional(a, field);
+                !exprs.is_zero(d)
+            }) else {
+                continue;
+            };
+            // warning: the relative degree of `y` passes through a kink: L_f^2 y differentiates `abs` where it has no derivative, at `x1` = 0
+            let arg = exprs.print_brief(a, MESSAGE_NODES);
+            let output = &model.outputs[index];
+            return Some(
+                Diagnostic::warning(format!(
+                    "the relative degree of `{}` passes through a kink: {name} differentiates `{}` where it has no derivative, at {arg} = 0",
+                    output.name,
+                    func.name()
+                ))
+                .at(output.span, "its derivatives go through `abs` or `sign`")
+                .note("liectl takes abs' = sign and sign' = 0 there: the law holds away from the kink, and not on it")
+                .help("smooth the kink (for example sqrt(x^2 + eps^2) for abs(x), tanh(x/eps) for sign(x)), or choose an output whose derivatives up to its relative degree avoid it"),
+            );
+        }
+    }
     None
 }
 

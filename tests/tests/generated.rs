@@ -239,3 +239,28 @@ fn a_bad_sample_time_is_flagged_and_moves_no_state() {
         }
     }
 }
+
+/// A law through `sign` and `abs` (Coulomb friction and quadratic drag, compensated):
+/// the generated steps against the interpreter, with v = 0 exactly (where `sign` is 0) in
+/// a quarter of the samples.
+#[test]
+fn steps_through_sign_and_abs_match_the_interpreter() {
+    use liectl_tests::coulomb_friction as cf;
+    let compiled = common::compiled("models/coulomb_friction.lie");
+    let p = cf::Params::<f64>::default();
+    let mut rng = Rng(0xc0);
+    let mut sample = || {
+        let v = if rng.uniform(0.0, 1.0) < 0.25 { 0.0 } else { rng.uniform(-2.0, 2.0) };
+        let x = [rng.uniform(-1.0, 1.0), v];
+        let r = [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)];
+        (x, r)
+    };
+    let fl = common::compare(&compiled, "fl", cf::Fl::new(p), cf::Fl::telemetries, cf::Fl::rcond, &mut sample, 1000);
+    assert!(fl > 500, "fl: {fl} clean steps of 1000");
+    common::compare(&compiled, "sm", cf::Sm::new(p), cf::Sm::telemetries, cf::Sm::rcond, &mut sample, 1000);
+    // The friction is compensated: at v = 0 the law adds nothing for it, elsewhere c.
+    let mut fl = cf::Fl::new(p);
+    let at = |fl: &mut cf::Fl<f64>, v: f64| fl.step(&[0.0, v], &[0.0, v, 0.0], 1e-3)[0];
+    let (still, moving) = (at(&mut fl, 0.0), at(&mut fl, 1e-9));
+    assert!((moving - still - p.c).abs() < 1e-6, "still {still}, moving {moving}");
+}

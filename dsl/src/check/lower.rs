@@ -113,10 +113,11 @@ impl Lowerer<'_> {
                 let Some(f) = function(&func.name) else {
                     let mut d = Diagnostic::error(format!("unknown function `{}`", func.name))
                         .at(func.span, "not a function of the model language");
-                    if let Some(near) = nearest(&func.name, FUNCTION_NAMES.iter().copied()) {
+                    let names = function_names();
+                    if let Some(near) = nearest(&func.name, names.iter().copied()) {
                         d = d.help(format!("did you mean `{near}`?"));
                     }
-                    d = d.note(format!("the functions are {}", quoted_list(FUNCTION_NAMES)));
+                    d = d.note(format!("the functions are {}", quoted_list(&names)));
                     self.diags.push(d);
                     return self.exprs.zero();
                 };
@@ -217,8 +218,13 @@ enum Function {
     Func(Func),
 }
 
-/// The functions of the model language, `sqrt` among them.
-pub const FUNCTION_NAMES: &[&str] = &["sin", "cos", "tan", "exp", "ln", "sqrt", "sinh", "cosh", "tanh", "atan"];
+/// The functions of the model language: every [`Func`], and `sqrt` after `ln`.
+pub fn function_names() -> Vec<&'static str> {
+    let mut names: Vec<&'static str> = Func::ALL.iter().map(|f| f.name()).collect();
+    let after_ln = names.iter().position(|&n| n == "ln").map_or(names.len(), |i| i + 1);
+    names.insert(after_ln, "sqrt");
+    names
+}
 
 fn function(name: &str) -> Option<Function> {
     if name == "sqrt" { Some(Function::Sqrt) } else { Func::from_name(name).map(Function::Func) }

@@ -11,7 +11,7 @@ mod lagrange;
 mod lower;
 mod names;
 
-pub use lower::{FUNCTION_NAMES, is_function};
+pub use lower::{function_names, is_function};
 pub use names::{edit_distance, nearest};
 
 use crate::diag::{Diagnostic, Diagnostics};

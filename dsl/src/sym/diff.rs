@@ -151,6 +151,9 @@ impl Exprs {
                 let m = self.num(Number::MINUS_ONE);
                 self.pow(d, m)
             }
+            Func::Abs => self.call(Func::Sign, a),
+            // 0 wherever it exists: not where the argument is 0 (`lie` says so).
+            Func::Sign => self.zero(),
         }
     }
 

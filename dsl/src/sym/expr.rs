@@ -45,12 +45,28 @@ pub enum Func {
     Tanh,
     /// `atan`
     Atan,
+    /// `abs`, the absolute value: its derivative is `sign`, which has none at 0.
+    Abs,
+    /// `sign`: -1, 0 or 1 (0 at 0, as the runtime's `math::sign`); its derivative is 0
+    /// except at 0, where it has none.
+    Sign,
 }
 
 impl Func {
     /// Every function, in declaration order.
-    pub const ALL: [Func; 9] =
-        [Func::Sin, Func::Cos, Func::Tan, Func::Exp, Func::Ln, Func::Sinh, Func::Cosh, Func::Tanh, Func::Atan];
+    pub const ALL: [Func; 11] = [
+        Func::Sin,
+        Func::Cos,
+        Func::Tan,
+        Func::Exp,
+        Func::Ln,
+        Func::Sinh,
+        Func::Cosh,
+        Func::Tanh,
+        Func::Atan,
+        Func::Abs,
+        Func::Sign,
+    ];
 
     /// Its name in the model language.
     pub fn name(self) -> &'static str {
@@ -64,6 +80,8 @@ impl Func {
             Func::Cosh => "cosh",
             Func::Tanh => "tanh",
             Func::Atan => "atan",
+            Func::Abs => "abs",
+            Func::Sign => "sign",
         }
     }
 
@@ -87,6 +105,16 @@ impl Func {
             Func::Cosh => libm::cosh(x),
             Func::Tanh => libm::tanh(x),
             Func::Atan => libm::atan(x),
+            Func::Abs => libm::fabs(x),
+            Func::Sign => {
+                if x > 0.0 {
+                    1.0
+                } else if x < 0.0 {
+                    -1.0
+                } else {
+                    x // ±0 or NaN, as the runtime's `math::sign`
+                }
+            }
         }
     }
 }

@@ -73,6 +73,8 @@ enum Opcode {
     Cosh,
     Tanh,
     Atan,
+    Abs,
+    Sign,
 }
 
 impl Opcode {
@@ -87,6 +89,8 @@ impl Opcode {
             Func::Cosh => Opcode::Cosh,
             Func::Tanh => Opcode::Tanh,
             Func::Atan => Opcode::Atan,
+            Func::Abs => Opcode::Abs,
+            Func::Sign => Opcode::Sign,
         }
     }
 }
@@ -337,6 +341,8 @@ fn apply(opcode: Opcode, a: f64, b: f64) -> f64 {
             Opcode::Cosh => Func::Cosh.eval(a),
             Opcode::Tanh => Func::Tanh.eval(a),
             Opcode::Atan => Func::Atan.eval(a),
+            Opcode::Abs => Func::Abs.eval(a),
+            Opcode::Sign => Func::Sign.eval(a),
         }
     }
 }

@@ -56,6 +56,8 @@ pub const FUNCTION_RULES: &[FunctionRule] = &[
     rule(Func::Cosh, Symmetry::Even, Some(Number::ONE), None, None),
     rule(Func::Tanh, Symmetry::Odd, Some(Number::ZERO), None, None),
     rule(Func::Atan, Symmetry::Odd, Some(Number::ZERO), None, None),
+    rule(Func::Abs, Symmetry::Even, Some(Number::ZERO), None, None),
+    rule(Func::Sign, Symmetry::Odd, Some(Number::ZERO), None, None),
 ];
 
 const fn rule(
@@ -364,10 +366,18 @@ impl Exprs {
         {
             return self.num(v);
         }
-        if let Some(n) = self.as_number(arg)
-            && !n.is_exact()
-        {
-            return self.num(Number::Float(func.eval(n.to_f64())));
+        if let Some(n) = self.as_number(arg) {
+            match func {
+                Func::Abs if n.is_negative() => return self.num(n.neg()),
+                Func::Abs => return arg,
+                Func::Sign => return self.int(if n.is_negative() { -1 } else if n.is_zero() { 0 } else { 1 }),
+                _ if !n.is_exact() => return self.num(Number::Float(func.eval(n.to_f64()))),
+                _ => {}
+            }
+        }
+        // ||x|| = |x|.
+        if func == Func::Abs && matches!(self.node(arg), Node::Call(Func::Abs, _)) {
+            return arg;
         }
         if matches!(self.node(arg), Node::Pi)
             && let Some(v) = rule.at_pi

@@ -141,6 +141,9 @@ impl Jet {
                 }
                 Jet(y)
             }
+            // Away from 0, where they have derivatives: |a| = sign(a0) a, sign(a) = sign(a0).
+            Func::Abs => self.scale(Func::Sign.eval(self.0[0])),
+            Func::Sign => Jet::constant(Func::Sign.eval(self.0[0])),
         }
     }
 }
