@@ -320,70 +320,9 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>, ex
             lg_lf: o.lg_lf.iter().map(print).collect(),
         })
         .collect();
-    let values = at.map(|at| {
-        let mut point = param_values.to_vec();
-        for (s, v) in model.states.iter().zip(&at.state) {
-            point[s.symbol.0 as usize] = *v;
-        }
-        analysis
-            .outputs
-            .iter()
-            .map(|o| ValueEntry {
-                output: o.name.clone(),
-                lf: o.lf.iter().map(|&e| exprs.eval_at(e, &point)).collect(),
-                lg_lf: o.lg_lf.iter().map(|&e| exprs.eval_at(e, &point)).collect(),
-            })
-            .collect()
-    });
-    let mut sizes = Vec::new();
-    for o in &analysis.outputs {
-        let r = o.relative_degree;
-        let mut add = |name: String, e: ExprId| {
-            sizes.push(SizeEntry {
-                expression: name,
-                tree_nodes: exprs.tree_size(e),
-                dag_nodes: exprs.dag_size(&[e]),
-                operations: exprs.program(&[e]).operation_count(),
-            })
-        };
-        add(format!("{} {}", lf_name(r), o.name), o.lf[r]);
-        for (j, &e) in o.lg_lf.iter().enumerate() {
-            add(lg_lf_name(&model.inputs[j].name, r - 1, &o.name), e);
-        }
-    }
-    let controllers = analyzed
-        .controllers
-        .iter()
-        .map(|c| {
-            use liectl_dsl::synth::Law;
-            // One polynomial, or one per output: `y1: s^4 + ...; y2: ...`.
-            let polynomial = c.law.kind().polynomials().map(|polys| {
-                if polys.len() == 1 {
-                    return polys[0].display();
-                }
-                let outputs = model.outputs.iter();
-                outputs.zip(polys).map(|(o, p)| format!("{}: {}", o.name, p.display())).collect::<Vec<_>>().join("; ")
-            });
-            let kind = c.law.kind().name();
-            let names: Vec<&str> = model.outputs.iter().map(|o| o.name.as_str()).collect();
-            let mut gains: Vec<(String, f64)> = c.law.kind().gains(&names).into_iter().map(|(n, v)| (n, v.to_f64())).collect();
-            if let Law::Sta(sta) = &c.law {
-                gains.push(("equivalent".into(), if sta.equivalent { 1.0 } else { 0.0 }));
-            }
-            if names.len() > 1 {
-                gains.push(("min_rcond".into(), c.min_rcond.to_f64()));
-            }
-            ControllerEntry {
-                name: c.name.clone(),
-                type_name: c.type_name.clone(),
-                kind: kind.into(),
-                polynomial,
-                gains,
-            }
-        })
-        .collect();
+    let values = at.map(|at| values_at(analyzed, param_values, at));
     Report {
-        controllers,
+        controllers: analyzed.controllers.iter().map(|c| controller_entry(analyzed, c)).collect(),
         at_defaulted: at.map(|at| at.defaulted.clone()),
         model: model.name.clone(),
         title: model.title.clone(),
@@ -393,30 +332,7 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>, ex
         relative_degree: analysis.relative_degree.clone(),
         full_state_linearizable: analysis.full_state_linearizable,
         zero_dynamics_dimension: analysis.zero_dynamics_dimension,
-        zero_dynamics: analysis.zero_dynamics.as_ref().map(|z| {
-            use liectl_dsl::zero_dynamics::{Stability, Verdict};
-            let (eigenvalues, stability) = match &z.verdict {
-                Verdict::Eigenvalues { values, stability } => (
-                    Some(values.iter().map(|&(re, im)| [re, im]).collect()),
-                    match stability {
-                        Stability::AsymptoticallyStable => "asymptotically stable",
-                        Stability::Critical => "critical",
-                        Stability::Unstable => "unstable",
-                    },
-                ),
-                Verdict::NotAnEquilibrium { .. } => (None, "not an equilibrium"),
-                Verdict::SingularDecoupling => (None, "singular decoupling"),
-                Verdict::NoConvergence => (None, "no convergence"),
-            };
-            ZeroDynamicsEntry {
-                dimension: z.dimension,
-                state: z.state.clone(),
-                input: z.input.clone(),
-                eigenvalues,
-                stability: stability.into(),
-                summary: z.describe(model),
-            }
-        }),
+        zero_dynamics: analysis.zero_dynamics.as_ref().map(|z| zero_dynamics_entry(analyzed, z)),
         lets,
         lie,
         decoupling: analysis.decoupling.iter().map(|row| row.iter().map(print).collect()).collect(),
@@ -431,8 +347,104 @@ pub fn report(analyzed: &mut Analyzed, param_values: &[f64], at: Option<&At>, ex
         phases: None,
         singularity: singularity_text(analyzed),
         trim: None,
-        sizes,
+        sizes: sizes(analyzed),
         explain: explain.then(|| self::explain(analyzed, &text)),
+    }
+}
+
+/// Each output's L_f^k h and L_g L_f^(r-1) h at the `--at` state.
+fn values_at(analyzed: &Analyzed, param_values: &[f64], at: &At) -> Vec<ValueEntry> {
+    let (model, exprs) = (&analyzed.model, &analyzed.model.exprs);
+    let mut point = param_values.to_vec();
+    for (s, v) in model.states.iter().zip(&at.state) {
+        point[s.symbol.0 as usize] = *v;
+    }
+    analyzed
+        .analysis
+        .outputs
+        .iter()
+        .map(|o| ValueEntry {
+            output: o.name.clone(),
+            lf: o.lf.iter().map(|&e| exprs.eval_at(e, &point)).collect(),
+            lg_lf: o.lg_lf.iter().map(|&e| exprs.eval_at(e, &point)).collect(),
+        })
+        .collect()
+}
+
+/// The size and cost of each output's L_f^r h and L_g L_f^(r-1) h.
+fn sizes(analyzed: &Analyzed) -> Vec<SizeEntry> {
+    let (model, exprs) = (&analyzed.model, &analyzed.model.exprs);
+    let mut sizes = Vec::new();
+    for o in &analyzed.analysis.outputs {
+        let r = o.relative_degree;
+        let mut add = |name: String, e: ExprId| {
+            sizes.push(SizeEntry {
+                expression: name,
+                tree_nodes: exprs.tree_size(e),
+                dag_nodes: exprs.dag_size(&[e]),
+                operations: exprs.program(&[e]).operation_count(),
+            })
+        };
+        add(format!("{} {}", lf_name(r), o.name), o.lf[r]);
+        for (j, &e) in o.lg_lf.iter().enumerate() {
+            add(lg_lf_name(&model.inputs[j].name, r - 1, &o.name), e);
+        }
+    }
+    sizes
+}
+
+/// A controller's kind, polynomials and gains.
+fn controller_entry(analyzed: &Analyzed, c: &liectl_dsl::synth::Controller) -> ControllerEntry {
+    use liectl_dsl::synth::Law;
+    let model = &analyzed.model;
+    // One polynomial, or one per output: `y1: s^4 + ...; y2: ...`.
+    let polynomial = c.law.kind().polynomials().map(|polys| {
+        if polys.len() == 1 {
+            return polys[0].display();
+        }
+        let outputs = model.outputs.iter();
+        outputs.zip(polys).map(|(o, p)| format!("{}: {}", o.name, p.display())).collect::<Vec<_>>().join("; ")
+    });
+    let names: Vec<&str> = model.outputs.iter().map(|o| o.name.as_str()).collect();
+    let mut gains: Vec<(String, f64)> = c.law.kind().gains(&names).into_iter().map(|(n, v)| (n, v.to_f64())).collect();
+    if let Law::Sta(sta) = &c.law {
+        gains.push(("equivalent".into(), if sta.equivalent { 1.0 } else { 0.0 }));
+    }
+    if names.len() > 1 {
+        gains.push(("min_rcond".into(), c.min_rcond.to_f64()));
+    }
+    ControllerEntry {
+        name: c.name.clone(),
+        type_name: c.type_name.clone(),
+        kind: c.law.kind().name().into(),
+        polynomial,
+        gains,
+    }
+}
+
+/// The zero dynamics' dimension, the point they are linearized at, and their verdict.
+fn zero_dynamics_entry(analyzed: &Analyzed, z: &liectl_dsl::zero_dynamics::ZeroDynamics) -> ZeroDynamicsEntry {
+    use liectl_dsl::zero_dynamics::{Stability, Verdict};
+    let (eigenvalues, stability) = match &z.verdict {
+        Verdict::Eigenvalues { values, stability } => (
+            Some(values.iter().map(|&(re, im)| [re, im]).collect()),
+            match stability {
+                Stability::AsymptoticallyStable => "asymptotically stable",
+                Stability::Critical => "critical",
+                Stability::Unstable => "unstable",
+            },
+        ),
+        Verdict::NotAnEquilibrium { .. } => (None, "not an equilibrium"),
+        Verdict::SingularDecoupling => (None, "singular decoupling"),
+        Verdict::NoConvergence => (None, "no convergence"),
+    };
+    ZeroDynamicsEntry {
+        dimension: z.dimension,
+        state: z.state.clone(),
+        input: z.input.clone(),
+        eigenvalues,
+        stability: stability.into(),
+        summary: z.describe(&analyzed.model),
     }
 }
 
@@ -475,10 +487,27 @@ fn singularity_text(analyzed: &Analyzed) -> String {
 
 /// The readable report: what one would paste into a paper's appendix.
 pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -> String {
-    let lie: std::collections::HashMap<&str, &LieEntry> = report.lie.iter().map(|l| (l.output.as_str(), l)).collect();
-    use std::fmt::Write;
-    let model = &analyzed.model;
     let mut out = String::new();
+    render_header(&mut out, analyzed, report, param_values);
+    if let Some(explain) = &report.explain {
+        render_explain(&mut out, analyzed, explain);
+    }
+    render_lie(&mut out, analyzed, report);
+    render_structure(&mut out, analyzed, report);
+    render_controllers(&mut out, report);
+    render_costs(&mut out, report);
+    if let Some(trim) = &report.trim {
+        render_trim(&mut out, trim);
+    }
+    if let Some(phases) = &report.phases {
+        render_timings(&mut out, phases);
+    }
+    out
+}
+
+/// The model's name, states, inputs, outputs and parameters, and the shared `let`s.
+fn render_header(out: &mut String, analyzed: &Analyzed, report: &Report, param_values: &[f64]) {
+    let model = &analyzed.model;
     let _ = write!(out, "model {}", report.model);
     if let Some(title) = &report.title {
         let _ = write!(out, ": {title}");
@@ -507,9 +536,12 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
             let _ = writeln!(out, "  {:<width$} = {}", l.name, l.value);
         }
     }
-    if let Some(explain) = &report.explain {
-        render_explain(&mut out, analyzed, explain);
-    }
+}
+
+/// Each output's relative degree and Lie derivatives (with their values at `--at`).
+fn render_lie(out: &mut String, analyzed: &Analyzed, report: &Report) {
+    let lie: std::collections::HashMap<&str, &LieEntry> = report.lie.iter().map(|l| (l.output.as_str(), l)).collect();
+    let model = &analyzed.model;
     for (i, o) in analyzed.analysis.outputs.iter().enumerate() {
         let _ = writeln!(out, "\noutput {}: relative degree {}", o.name, o.relative_degree);
         let values = report.values.as_ref().map(|v| &v[i]);
@@ -536,7 +568,12 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
             }
         }
     }
-    let analysis = &analyzed.analysis;
+}
+
+/// The decoupling matrix (and its closed-form inverse), linearizability and the zero
+/// dynamics, and where the decoupling vanishes in the searched box.
+fn render_structure(out: &mut String, analyzed: &Analyzed, report: &Report) {
+    let (model, analysis) = (&analyzed.model, &analyzed.analysis);
     if analysis.decoupling.len() > 1 || analysis.decoupling.first().is_some_and(|r| r.len() > 1) {
         let _ = writeln!(out, "\ndecoupling matrix A(x), A[i][j] = L_gj L_f^(r_i-1) h_i:");
         for row in &report.decoupling {
@@ -581,22 +618,31 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
         })
         .collect();
     let _ = writeln!(out, "  searched    {}", boxed.join(", "));
-    if !report.controllers.is_empty() {
-        let _ = writeln!(out, "\ncontrollers:");
-        for c in &report.controllers {
-            let poly = c.polynomial.as_ref().map(|p| format!(", p(s) = {p}")).unwrap_or_default();
-            let _ = write!(out, "  {} ({}, type {}){poly}", c.name, c.kind, c.type_name);
-            // One line per output (`y1.k0 = ...`), then the block's own settings.
-            let mut line_of = None;
-            for (i, (n, v)) in c.gains.iter().enumerate() {
-                let prefix = n.split_once('.').map(|(o, _)| o);
-                let separator = if i > 0 && prefix == line_of { ", " } else { "\n    " };
-                line_of = prefix;
-                let _ = write!(out, "{separator}{n} = {v}");
-            }
-            let _ = writeln!(out);
-        }
+}
+
+/// Each controller with its polynomial and gains.
+fn render_controllers(out: &mut String, report: &Report) {
+    if report.controllers.is_empty() {
+        return;
     }
+    let _ = writeln!(out, "\ncontrollers:");
+    for c in &report.controllers {
+        let poly = c.polynomial.as_ref().map(|p| format!(", p(s) = {p}")).unwrap_or_default();
+        let _ = write!(out, "  {} ({}, type {}){poly}", c.name, c.kind, c.type_name);
+        // One line per output (`y1.k0 = ...`), then the block's own settings.
+        let mut line_of = None;
+        for (i, (n, v)) in c.gains.iter().enumerate() {
+            let prefix = n.split_once('.').map(|(o, _)| o);
+            let separator = if i > 0 && prefix == line_of { ", " } else { "\n    " };
+            line_of = prefix;
+            let _ = write!(out, "{separator}{n} = {v}");
+        }
+        let _ = writeln!(out);
+    }
+}
+
+/// Each derived expression's size and cost, and what was left undone over a budget.
+fn render_costs(out: &mut String, report: &Report) {
     let _ = writeln!(out, "\ncost (nodes as a tree / distinct nodes / operations after CSE):");
     for s in &report.sizes {
         let _ = writeln!(out, "  {:<16} {} / {} / {}", s.expression, s.tree_nodes, s.dag_nodes, s.operations);
@@ -607,19 +653,17 @@ pub fn render_text(analyzed: &Analyzed, report: &Report, param_values: &[f64]) -
             let _ = writeln!(out, "  {}: {}", l.phase, l.note);
         }
     }
-    if let Some(trim) = &report.trim {
-        render_trim(&mut out, trim);
+}
+
+/// Each phase's time and the arena's size after it (`--timings`).
+fn render_timings(out: &mut String, phases: &[PhaseEntry]) {
+    let _ = writeln!(out, "\ntimings (the arena's size after each phase):");
+    let width = phases.iter().map(|p| p.phase.len()).max().unwrap_or(0);
+    for p in phases {
+        let _ = writeln!(out, "  {:<width$}  {:>9.3} ms  {:>9} nodes", p.phase, p.milliseconds, p.nodes);
     }
-    if let Some(phases) = &report.phases {
-        let _ = writeln!(out, "\ntimings (the arena's size after each phase):");
-        let width = phases.iter().map(|p| p.phase.len()).max().unwrap_or(0);
-        for p in phases {
-            let _ = writeln!(out, "  {:<width$}  {:>9.3} ms  {:>9} nodes", p.phase, p.milliseconds, p.nodes);
-        }
-        let total: f64 = phases.iter().map(|p| p.milliseconds).sum();
-        let _ = writeln!(out, "  {:<width$}  {total:>9.3} ms", "total");
-    }
-    out
+    let total: f64 = phases.iter().map(|p| p.milliseconds).sum();
+    let _ = writeln!(out, "  {:<width$}  {total:>9.3} ms", "total");
 }
 
 /// The equilibrium `--trim` found (`liectl_dsl::trim`), or why none was.
