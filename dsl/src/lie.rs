@@ -436,7 +436,8 @@ fn analyze_output(
 /// argument is 0 (liectl takes abs' = sign and sign' = 0).
 fn kink(model: &mut Model, index: usize, lf: &[ExprId], f: &[ExprId], g: &[Vec<ExprId>]) -> Option<Diagnostic> {
     let states = model.state_symbols();
-    let along = |field: &[ExprId]| -> Vec<(SymbolId, ExprId)> { states.iter().copied().zip(field.iter().copied()).collect() };
+    let along =
+        |field: &[ExprId]| -> Vec<(SymbolId, ExprId)> { states.iter().copied().zip(field.iter().copied()).collect() };
     let exprs = &mut model.exprs;
     for (k, &e) in lf.iter().enumerate() {
         let kinks: Vec<(Func, ExprId)> = exprs

@@ -1,6 +1,9 @@
 //! `abs` and `sign`: their identities, their derivatives against central differences away
 //! from the kink, and the warning where a relative degree passes through one.
 
+mod common;
+
+use common::Rng;
 use liectl_dsl::check::parse_expression;
 use liectl_dsl::source::SourceFile;
 use liectl_dsl::sym::Exprs;
@@ -47,13 +50,8 @@ fn derivatives_match_central_differences_away_from_the_kinks() {
     let (x, y) = (ex.lookup_symbol("x").unwrap(), ex.lookup_symbol("y").unwrap());
     let e = parse_expression(&mut ex, "abs(x^2 - y)*sin(x) + sign(x - 2*y)*y^3 + x*abs(sin(y))").unwrap();
     let (dx, dy) = (ex.diff(e, x), ex.diff(e, y));
-    let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-    let mut uniform = || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
-    };
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let mut uniform = || rng.uniform(-2.0, 2.0);
     let mut checked = 0;
     while checked < 200 {
         let (px, py) = (uniform(), uniform());
@@ -93,7 +91,9 @@ fn a_relative_degree_through_a_kink_is_a_warning() {
     );
     assert_eq!(
         through,
-        ["the relative degree of `y` passes through a kink: L_f^2 y differentiates `abs` where it has no derivative, at `x1` = 0"]
+        [
+            "the relative degree of `y` passes through a kink: L_f^2 y differentiates `abs` where it has no derivative, at `x1` = 0"
+        ]
     );
     // Friction that enters L_f^r h as written is differentiated nowhere: no warning.
     let coulomb = warnings(
@@ -105,8 +105,9 @@ fn a_relative_degree_through_a_kink_is_a_warning() {
 
 #[test]
 fn an_unknown_function_is_told_the_functions() {
-    let file = SourceFile::new("m.lie", "model k\nstate x\ninput u\nder(x) = u - signum(x)\noutput y = x\n".to_string());
-    let diags = liectl_dsl::analyze(&file, &Default::default()).err().expect("an unknown function");
+    let file =
+        SourceFile::new("m.lie", "model k\nstate x\ninput u\nder(x) = u - signum(x)\noutput y = x\n".to_string());
+    let diags = liectl_dsl::analyze(&file, &Default::default()).expect_err("an unknown function");
     let notes: Vec<String> = diags.iter().flat_map(|d| d.notes.clone()).collect();
     assert!(notes.iter().any(|n| n.contains("`abs`, `sign`")), "{notes:?}");
 }

@@ -380,4 +380,3 @@ fn let_lines(printed: &crate::sym::Shared) -> String {
 pub(crate) fn operations(n: usize) -> String {
     format!("{n} operation{} after CSE", if n == 1 { "" } else { "s" })
 }
-

@@ -370,7 +370,15 @@ impl Exprs {
             match func {
                 Func::Abs if n.is_negative() => return self.num(n.neg()),
                 Func::Abs => return arg,
-                Func::Sign => return self.int(if n.is_negative() { -1 } else if n.is_zero() { 0 } else { 1 }),
+                Func::Sign => {
+                    return self.int(if n.is_negative() {
+                        -1
+                    } else if n.is_zero() {
+                        0
+                    } else {
+                        1
+                    });
+                }
                 _ if !n.is_exact() => return self.num(Number::Float(func.eval(n.to_f64()))),
                 _ => {}
             }

@@ -31,7 +31,9 @@ impl Controller {
                 " A non-finite input, {bad_dt}, or A(x) singular or with a reciprocal condition number below {},",
                 crate::sym::format_number(self.min_rcond)
             ));
-            lines.push(" gives the safe output (0 within the limits) on every input and a flag, and moves no state.".into());
+            lines.push(
+                " gives the safe output (0 within the limits) on every input and a flag, and moves no state.".into(),
+            );
         } else {
             lines.push(format!(
                 " A non-finite input, {bad_dt} or a zero decoupling term gives the safe output (0 within the limits)"

@@ -4,7 +4,10 @@
 
 use super::describe::polynomial_lines;
 use super::poly::Poly;
-use super::{Design, Kind, KindSpec, Law, per_output, polynomial_gains};
+use super::{Controller, Design, Kind, KindSpec, Law, per_output, polynomial_gains};
+use crate::diag::Diagnostic;
+use crate::lie::Analysis;
+use crate::model::Model;
 use crate::sym::Number;
 
 /// The kind of `fl` blocks.
@@ -84,5 +87,9 @@ impl Kind for Fl {
 
     fn windup(&self) -> Option<&'static str> {
         self.integral.then_some("the state ∫e_0 stops")
+    }
+
+    fn sample_time_warning(&self, c: &Controller, _: &Model, _: &Analysis, dt: f64) -> Option<Diagnostic> {
+        super::sampling::fast_poles(c, &self.poly, dt)
     }
 }

@@ -106,6 +106,17 @@ pub trait Kind {
     fn decouples(&self) -> bool {
         true
     }
+    /// A warning where the gains of `c` (a block of this kind) do not fit a loop sampled
+    /// every `dt` s ([`sampling`]); none by default.
+    fn sample_time_warning(
+        &self,
+        _c: &Controller,
+        _model: &Model,
+        _analysis: &Analysis,
+        _dt: f64,
+    ) -> Option<Diagnostic> {
+        None
+    }
 }
 
 /// A kind of `controller` block: its keyword, the keys it takes, and its design.
@@ -167,8 +178,11 @@ fn polynomial_gains(p: &Poly, integral: bool, prefix: &str) -> Vec<(String, Numb
         .iter()
         .enumerate()
         .map(|(k, &c)| {
-            let name =
-                if integral && k == 0 { format!("{prefix}_i") } else { format!("{prefix}{}", k - usize::from(integral)) };
+            let name = if integral && k == 0 {
+                format!("{prefix}_i")
+            } else {
+                format!("{prefix}{}", k - usize::from(integral))
+            };
             (name, c)
         })
         .collect()

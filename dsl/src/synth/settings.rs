@@ -1,8 +1,8 @@
 //! A controller block's settings, read for one output's law: each key's value checked
 //! and every error at the key or value it is about.
 
-use super::poly::{self, Poly, PolyError};
 use super::DEFAULT_MIN_RCOND;
+use super::poly::{self, Poly, PolyError};
 use crate::check::nearest;
 use crate::diag::{Diagnostic, Diagnostics};
 use crate::model::{self, Model};
@@ -216,7 +216,14 @@ impl Settings<'_> {
     }
 
     // error: `poly` must have degree 4 (r = 4, the relative degree), found 2
-    pub fn polynomial(&self, model: &Model, key: &str, degree: usize, why: &str, diags: &mut Diagnostics) -> Option<Poly> {
+    pub fn polynomial(
+        &self,
+        model: &Model,
+        key: &str,
+        degree: usize,
+        why: &str,
+        diags: &mut Diagnostics,
+    ) -> Option<Poly> {
         // This output's own keys, if it has any, else the shared ones.
         let (given, poles) = match (self.own(key), self.own("poles")) {
             (None, None) => (self.exact(key), self.exact("poles")),

@@ -5,7 +5,10 @@
 
 use super::describe::polynomial_lines;
 use super::poly::Poly;
-use super::{Design, Kind, KindSpec, Law, per_output, polynomial_gains};
+use super::{Controller, Design, Kind, KindSpec, Law, per_output, polynomial_gains};
+use crate::diag::Diagnostic;
+use crate::lie::Analysis;
+use crate::model::Model;
 use crate::sym::Number;
 
 /// The kind of `sta` blocks.
@@ -108,5 +111,9 @@ impl Kind for Sta {
 
     fn windup(&self) -> Option<&'static str> {
         Some(if self.integral { "the states ν and ∫e_0 stop" } else { "the state ν stops" })
+    }
+
+    fn sample_time_warning(&self, c: &Controller, model: &Model, analysis: &Analysis, dt: f64) -> Option<Diagnostic> {
+        super::sampling::chattering(c, self, model, analysis, dt)
     }
 }

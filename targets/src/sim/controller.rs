@@ -103,7 +103,7 @@ pub fn controller_names(analyzed: &Analyzed, selection: &str) -> Result<Vec<Stri
 /// loop sampled every `dt` s (`liectl_dsl::synth::sampling`).
 pub fn sample_time_warnings(analyzed: &Analyzed, names: &[String], dt: f64) -> Vec<liectl_dsl::diag::Diagnostic> {
     let named = analyzed.controllers.iter().filter(|c| names.contains(&c.name));
-    named.filter_map(|c| c.sample_time_warning(dt)).collect()
+    named.filter_map(|c| c.sample_time_warning(&analyzed.model, &analyzed.analysis, dt)).collect()
 }
 
 /// Makes the controllers named (see [`controller_names`]) for a compiled model: each
