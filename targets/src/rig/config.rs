@@ -164,7 +164,20 @@ fn channel(
 fn resolve(file: &SourceFile, raw: &raw::File, model: &Model, errors: &mut Vec<Diagnostic>) -> Rig {
     let states: Vec<&str> = model.states.iter().map(|s| s.name.as_str()).collect();
     let inputs: Vec<&str> = model.inputs.iter().map(|u| u.name.as_str()).collect();
-    let timing = match &raw.timing {
+    Rig {
+        file: file.clone(),
+        title: raw.title.clone(),
+        device: PathBuf::from(raw.device.get_ref()),
+        device_key: span(&raw.device),
+        timing: timing(raw, errors),
+        encoders: encoders(raw, model, &states, errors),
+        outputs: outputs(raw, model, &inputs, errors),
+    }
+}
+
+/// `[timing]`, or the defaults.
+fn timing(raw: &raw::File, errors: &mut Vec<Diagnostic>) -> Timing {
+    match &raw.timing {
         None => Timing { priority: DEFAULT_PRIORITY, max_missed_periods: DEFAULT_MAX_MISSED_PERIODS },
         Some(t) => {
             let t = t.get_ref();
@@ -178,13 +191,16 @@ fn resolve(file: &SourceFile, raw: &raw::File, model: &Model, errors: &mut Vec<D
                 max_missed_periods: missed.map_or(DEFAULT_MAX_MISSED_PERIODS, |m| m as u32),
             }
         }
-    };
+    }
+}
 
+/// `[encoders.STATE]`, each on a channel of its own.
+fn encoders(raw: &raw::File, model: &Model, states: &[&str], errors: &mut Vec<Diagnostic>) -> Vec<RigEncoder> {
     let mut used = Vec::new();
     let mut encoders = Vec::new();
     for (name, spec) in &raw.encoders {
         let key = format!("encoders.{}", name.get_ref());
-        let state = lookup(errors, &states, "a state", &model.name, &key, name);
+        let state = lookup(errors, states, "a state", &model.name, &key, name);
         let e = spec.get_ref();
         let channel = channel(errors, &format!("{key}.channel"), &e.channel, &mut used);
         let counts = integer(errors, &format!("{key}.counts_per_rev"), &e.counts_per_rev, 1, u32::MAX as i64);
@@ -219,12 +235,16 @@ fn resolve(file: &SourceFile, raw: &raw::File, model: &Model, errors: &mut Vec<D
             });
         }
     }
+    encoders
+}
 
+/// `[outputs.INPUT]`, one for every input of the model, each on a channel of its own.
+fn outputs(raw: &raw::File, model: &Model, inputs: &[&str], errors: &mut Vec<Diagnostic>) -> Vec<RigOutput> {
     let mut used = Vec::new();
     let mut outputs: Vec<Option<RigOutput>> = vec![None; inputs.len()];
     for (name, spec) in &raw.outputs {
         let key = format!("outputs.{}", name.get_ref());
-        let input = lookup(errors, &inputs, "an input", &model.name, &key, name);
+        let input = lookup(errors, inputs, "an input", &model.name, &key, name);
         let o = spec.get_ref();
         let channel = channel(errors, &format!("{key}.channel"), &o.channel, &mut used);
         let gain = number(errors, &format!("{key}.gain"), &o.gain).filter(|g| {
@@ -235,30 +255,7 @@ fn resolve(file: &SourceFile, raw: &raw::File, model: &Model, errors: &mut Vec<D
         });
         let limits = match &o.limits {
             None => Some(None),
-            Some(l) => {
-                let values = l.get_ref();
-                let lo = values.first().and_then(|v| number(errors, &format!("{key}.limits[0]"), v));
-                let hi = values.get(1).and_then(|v| number(errors, &format!("{key}.limits[1]"), v));
-                match (values.len(), lo, hi) {
-                    (2, Some(lo), Some(hi)) if lo < hi => Some(Some((lo, hi))),
-                    (2, Some(lo), Some(hi)) => {
-                        // error: `outputs.V.limits` is empty
-                        errors.push(
-                            Diagnostic::error(format!("`{key}.limits` is empty"))
-                                .at(span(l), format!("[{lo}, {hi}]: the lower limit must be below the upper")),
-                        );
-                        None
-                    }
-                    (2, ..) => None,
-                    (n, ..) => {
-                        errors.push(
-                            Diagnostic::error(format!("`{key}.limits` must be `[lo, hi]`"))
-                                .at(span(l), format!("{n} values")),
-                        );
-                        None
-                    }
-                }
-            }
+            Some(l) => limits(errors, &key, l).map(Some),
         };
         let zero_code = match &o.zero_code {
             Some(z) => integer(errors, &format!("{key}.zero_code"), z, 0, u32::MAX as i64).map(|z| Some(z as u32)),
@@ -290,14 +287,35 @@ fn resolve(file: &SourceFile, raw: &raw::File, model: &Model, errors: &mut Vec<D
             );
         }
     }
-    Rig {
-        file: file.clone(),
-        title: raw.title.clone(),
-        device: PathBuf::from(raw.device.get_ref()),
-        device_key: span(&raw.device),
-        timing,
-        encoders,
-        outputs: outputs.into_iter().flatten().collect(),
+    outputs.into_iter().flatten().collect()
+}
+
+/// An output's `limits = [lo, hi]`, lo below hi.
+fn limits(
+    errors: &mut Vec<Diagnostic>,
+    key: &str,
+    l: &toml::Spanned<Vec<toml::Spanned<raw::Num>>>,
+) -> Option<(f64, f64)> {
+    let values = l.get_ref();
+    let lo = values.first().and_then(|v| number(errors, &format!("{key}.limits[0]"), v));
+    let hi = values.get(1).and_then(|v| number(errors, &format!("{key}.limits[1]"), v));
+    match (values.len(), lo, hi) {
+        (2, Some(lo), Some(hi)) if lo < hi => Some((lo, hi)),
+        (2, Some(lo), Some(hi)) => {
+            // error: `outputs.V.limits` is empty
+            errors.push(
+                Diagnostic::error(format!("`{key}.limits` is empty"))
+                    .at(span(l), format!("[{lo}, {hi}]: the lower limit must be below the upper")),
+            );
+            None
+        }
+        (2, ..) => None,
+        (n, ..) => {
+            errors.push(
+                Diagnostic::error(format!("`{key}.limits` must be `[lo, hi]`")).at(span(l), format!("{n} values")),
+            );
+            None
+        }
     }
 }
 
