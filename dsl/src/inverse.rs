@@ -54,7 +54,8 @@ pub enum NoClosedForm {
         /// The determinant's size as a tree, in nodes.
         nodes: u64,
     },
-    /// No identity det N = c d^(m-1) holds (or none shows without trigonometric rules).
+    /// No identity det N = c d^(m-1) holds (or none shows with sin^2 + cos^2 = 1, the one
+    /// trigonometric rule used).
     NoIdentity,
 }
 
@@ -311,9 +312,10 @@ fn fixed_ratio(exprs: &mut Exprs, num: ExprId, den: ExprId, fixed: &[SymbolId]) 
 }
 
 /// `e` expanded within the budget of [`EXPAND_BUDGET`] new nodes (`None` beyond: no
-/// closed form is found through it).
+/// closed form is found through it), with sin^2 + cos^2 = 1.
 fn expanded(exprs: &mut Exprs, e: ExprId) -> Option<ExprId> {
-    exprs.expand_within(e, EXPAND_BUDGET)
+    let e = exprs.expand_within(e, EXPAND_BUDGET)?;
+    Some(exprs.pythagorean(e))
 }
 
 /// `e` expanded, as (varying part, sum of the fixed parts of its terms), in the order

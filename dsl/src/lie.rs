@@ -605,7 +605,7 @@ fn report_rank(model: &Model, rank: usize, m: usize, diags: &mut Diagnostics) {
     diags.push(d);
 }
 
-/// `det(a)` for a square matrix of up to 3x3, expanded.
+/// `det(a)` for a square matrix of up to 3x3, expanded, with sin^2 + cos^2 = 1.
 fn determinant(exprs: &mut Exprs, a: &[Vec<ExprId>]) -> ExprId {
     let det = match a.len() {
         1 => a[0][0],
@@ -632,7 +632,8 @@ fn determinant(exprs: &mut Exprs, a: &[Vec<ExprId>]) -> ExprId {
         }
         _ => unreachable!("determinant is only formed up to 3x3"),
     };
-    exprs.expand_bounded(det)
+    let expanded = exprs.expand_bounded(det);
+    exprs.pythagorean(expanded)
 }
 
 /// Where det A(x) vanishes in the search box: `det` is its expression (up to 3x3);

@@ -272,3 +272,19 @@ fn a_relative_degree_that_fails_at_the_operating_point_is_said() {
     let a = common::analyzed(&SourceFile::new("ball_beam.lie", moved));
     assert!(!a.diagnostics.warnings().any(|d| d.message.contains("not defined at the operating point")));
 }
+
+/// The PVTOL aircraft with its coupling epsilon: det A(x) = -epsilon (sin^2 + cos^2),
+/// a nonzero constant once sin^2 + cos^2 = 1 is used, so the decoupling never vanishes
+/// and A^-1 has a closed form.
+#[test]
+fn sin_squared_plus_cos_squared_makes_the_pvtol_determinant_a_constant() {
+    let text = "model pvtol\nparam eps = 0.1\nstate x, vx, y, vy, th, w\ninput u1, u2\n\
+        der(x) = vx\nder(vx) = -sin(th)*u1 + eps*cos(th)*u2\nder(y) = vy\n\
+        der(vy) = cos(th)*u1 + eps*sin(th)*u2 - 1\nder(th) = w\nder(w) = u2\n\
+        output yx = x\noutput yy = y\ncontroller fl : fl { poly = (s + 2)^2 }\n";
+    let a = common::analyzed(&SourceFile::new("pvtol.lie", text.to_string()));
+    let det = a.analysis.determinant.expect("2x2");
+    assert_eq!(a.model.exprs.print(det), "-eps");
+    assert!(matches!(a.analysis.singularity, Singularity::None));
+    assert_inverse(&a, 50);
+}

@@ -18,6 +18,7 @@ mod program;
 mod refactor;
 mod simplify;
 mod subst;
+mod trig;
 
 pub use cse::{Builder, Lowered};
 pub use expr::{ExprId, Exprs, Func, Node, SymbolId};
