@@ -129,32 +129,8 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics, ph
     let search_box = search_box(model, options);
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let (f, g) = nominal_fields(model);
-    let mut outputs = Vec::new();
-    let mut failed = false;
-    // What the controllers' step computes: each output's derivatives, then its row of
-    // the decoupling matrix; each form is chosen for what it shares with those before.
-    let start = Instant::now();
-    let mut context = Context::new(&model.state_symbols());
     let mut zero_test = ZeroTest::new(model, &values, &search_box, &mut rng);
-    for index in 0..model.outputs.len() {
-        match analyze_output(model, &f, &g, index, options.node_budget, &mut zero_test, &mut context, diags) {
-            Some(o) => outputs.push(o),
-            None => failed = true,
-        }
-    }
-    phases.record("Lie derivatives and relative degree", start, model.exprs.len());
-    if context.skipped() > 0 {
-        phases.note(
-            "Lie derivatives and relative degree",
-            format!(
-                "{} derivatives kept as built, their expanded and factored forms not tried: larger than {EXPAND_LIMIT} nodes as a tree, or expanding them takes more than {EXPAND_BUDGET} nodes",
-                context.skipped()
-            ),
-        );
-    }
-    if failed {
-        return None;
-    }
+    let outputs = derivatives(model, (&f, &g), options.node_budget, &mut zero_test, diags, phases)?;
     let decoupling: Vec<Vec<ExprId>> = outputs.iter().map(|o| o.lg_lf.clone()).collect();
     let relative_degree: Vec<usize> = outputs.iter().map(|o| o.relative_degree).collect();
     let n = model.states.len();
@@ -171,24 +147,7 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics, ph
     let start = Instant::now();
     let determinant =
         if square && decoupling.len() <= 3 { Some(determinant(&mut model.exprs, &decoupling)) } else { None };
-    let inverse = if square {
-        let fixed = model.fixed_symbols();
-        match crate::inverse::closed_form(&mut model.exprs, &decoupling, &fixed) {
-            Ok(inverse) => Some(inverse),
-            Err(why) => {
-                phases.record("closed-form inverse", start, model.exprs.len());
-                if decoupling.len() > 1 {
-                    phases.note("closed-form inverse", why.to_string());
-                }
-                None
-            }
-        }
-    } else {
-        None
-    };
-    if inverse.is_some() {
-        phases.record("closed-form inverse", start, model.exprs.len());
-    }
+    let inverse = if square { closed_form_inverse(model, &decoupling, start, phases) } else { None };
     let start = Instant::now();
     let singularity = if square {
         find_singularity(model, determinant, &decoupling, &values, &search_box, &mut rng)
@@ -207,9 +166,93 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics, ph
     if zero_dynamics.is_some() {
         phases.record("zero dynamics", start, model.exprs.len());
     }
+    report_structure(model, &relative_degree, decoupling.len(), zero_dynamics.as_ref(), diags);
+    Some(Analysis {
+        outputs,
+        decoupling,
+        determinant,
+        inverse,
+        relative_degree,
+        zero_dynamics_dimension: n.saturating_sub(total),
+        zero_dynamics,
+        full_state_linearizable: square && total == n,
+        singularity,
+        search_box,
+    })
+}
+
+/// Each output's Lie derivatives and relative degree (`None` if one has none; the errors
+/// are in `diags`). What the controllers' step computes: each output's derivatives, then
+/// its row of the decoupling matrix; each form is chosen for what it shares with those
+/// before.
+fn derivatives(
+    model: &mut Model,
+    (f, g): (&[ExprId], &[Vec<ExprId>]),
+    node_budget: usize,
+    zero_test: &mut ZeroTest,
+    diags: &mut Diagnostics,
+    phases: &mut Phases,
+) -> Option<Vec<OutputAnalysis>> {
+    let start = Instant::now();
+    let mut context = Context::new(&model.state_symbols());
+    let mut outputs = Vec::new();
+    let mut failed = false;
+    for index in 0..model.outputs.len() {
+        match analyze_output(model, f, g, index, node_budget, zero_test, &mut context, diags) {
+            Some(o) => outputs.push(o),
+            None => failed = true,
+        }
+    }
+    phases.record("Lie derivatives and relative degree", start, model.exprs.len());
+    if context.skipped() > 0 {
+        phases.note(
+            "Lie derivatives and relative degree",
+            format!(
+                "{} derivatives kept as built, their expanded and factored forms not tried: larger than {EXPAND_LIMIT} nodes as a tree, or expanding them takes more than {EXPAND_BUDGET} nodes",
+                context.skipped()
+            ),
+        );
+    }
+    (!failed).then_some(outputs)
+}
+
+/// A(x)^-1 in closed form where it simplifies (`inverse`); the phase, begun at `start`,
+/// is recorded with why not.
+fn closed_form_inverse(
+    model: &mut Model,
+    decoupling: &[Vec<ExprId>],
+    start: Instant,
+    phases: &mut Phases,
+) -> Option<Vec<Vec<ExprId>>> {
+    let fixed = model.fixed_symbols();
+    let inverse = crate::inverse::closed_form(&mut model.exprs, decoupling, &fixed);
+    phases.record("closed-form inverse", start, model.exprs.len());
+    match inverse {
+        Ok(inverse) => Some(inverse),
+        Err(why) => {
+            if decoupling.len() > 1 {
+                phases.note("closed-form inverse", why.to_string());
+            }
+            None
+        }
+    }
+}
+
+/// The warnings of the model's structure: zero dynamics, relative degrees that add up
+/// to more than the states, a decoupling matrix that is not square (`outputs` rows).
+fn report_structure(
+    model: &Model,
+    relative_degree: &[usize],
+    outputs: usize,
+    zero_dynamics: Option<&crate::zero_dynamics::ZeroDynamics>,
+    diags: &mut Diagnostics,
+) {
+    let n = model.states.len();
+    let total: usize = relative_degree.iter().sum();
+    let square = outputs == model.inputs.len();
     // warning: the model has zero dynamics of dimension 2 (relative degree 2 of 4 states)
     //   = note: linearized at x = 0 (V = 0), the zero dynamics have the eigenvalues ...
-    if let Some(zero) = &zero_dynamics {
+    if let Some(zero) = zero_dynamics {
         diags.push(
             Diagnostic::warning(format!(
                 "the model has zero dynamics of dimension {} (relative degree {} of {} states)",
@@ -234,24 +277,12 @@ pub fn analyze(model: &mut Model, options: &Options, diags: &mut Diagnostics, ph
         diags.push(
             Diagnostic::warning(format!(
                 "{} outputs and {} inputs: the decoupling matrix is not square",
-                decoupling.len(),
+                outputs,
                 model.inputs.len()
             ))
             .at(model.outputs[0].span, "exact input-output linearization needs as many outputs as inputs"),
         );
     }
-    Some(Analysis {
-        outputs,
-        decoupling,
-        determinant,
-        inverse,
-        relative_degree,
-        zero_dynamics_dimension: n.saturating_sub(total),
-        zero_dynamics,
-        full_state_linearizable: square && total == n,
-        singularity,
-        search_box,
-    })
 }
 
 /// The Lie derivative of `phi` along the vector field `field` (one entry per state), in

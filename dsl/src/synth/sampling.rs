@@ -30,7 +30,7 @@ pub const NYQUIST_FRACTION: f64 = 0.1;
 pub const CHATTER_FRACTION: f64 = 0.1;
 
 /// The fraction of the range the suggested gains keep the chattering within.
-const CHATTER_TARGET: f64 = 0.05;
+pub const CHATTER_TARGET: f64 = 0.05;
 
 /// a / sqrt(W) of the suggested gains: Levant's ratio (a = 1.5 sqrt(C) for W = 1.1 C),
 /// near the least chattering of the sampled loop.
