@@ -3,15 +3,15 @@
 //! `liectl_runtime::Generated` over it, which holds the rest (parameters, derived values,
 //! internal states, `liectl_runtime::Controller`) once for every block.
 
+use super::names;
 use super::program::{self, Scope, constant};
-use super::{Mode, names};
 use crate::Compiled;
 use crate::ir::{ControllerIr, Finish};
 use proc_macro2::TokenStream;
 use quote::quote;
 use std::collections::HashMap;
 
-pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mode) -> TokenStream {
+pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope) -> TokenStream {
     let model = &compiled.analyzed.model;
     let exprs = &model.exprs;
     let ir = &compiled.ir;
@@ -34,7 +34,7 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
     let derive_operations = hoisted.invariant_count();
     let mut step_comments = HashMap::new();
     let mut derive_comments = HashMap::new();
-    if mode == Mode::Emit {
+    if base.writes_comments() {
         if let Some(first) = variant.iter().position(|v| *v) {
             step_comments.insert(
                 first,
@@ -47,8 +47,6 @@ pub fn controller(compiled: &Compiled, c: &ControllerIr, base: &Scope, mode: Mod
                 format!("from the {} alone: {}", fixed_words(model), super::operations(derive_operations)),
             );
         }
-    }
-    if mode == Mode::Emit {
         for (operand, label) in &c.labels {
             if let crate::sym::Operand::Temp(t) = *operand {
                 let comments = if invariant[t as usize] { &mut derive_comments } else { &mut step_comments };

@@ -12,20 +12,11 @@ mod plant;
 mod program;
 
 use crate::Compiled;
-use crate::sym::{ExprId, Program, SymbolId};
+use crate::sym::{ExprId, Program};
 use proc_macro2::TokenStream;
 use program::{Bodies, Scope};
 use quote::quote;
 use std::collections::HashMap;
-
-/// Who the code is for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Mode {
-    /// Expanded by `model!`: no comments.
-    Macro,
-    /// Written by `liectl emit` (and snapshotted): `//` comments in the function bodies.
-    Emit,
-}
 
 /// The float type `liectl emit --float` names in its type aliases.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -53,7 +44,6 @@ pub fn file(compiled: &Compiled, source_name: &str, float: Option<Float>) -> Res
 /// The module's tokens; with `bodies`, the statements of its programs are placeholders
 /// and their text goes to `bodies`.
 fn tokens(compiled: &Compiled, source_name: &str, float: Option<Float>, bodies: Option<Bodies>) -> TokenStream {
-    let mode = if bodies.is_some() { Mode::Emit } else { Mode::Macro };
     let model = &compiled.analyzed.model;
     let name = names::module(&model.name);
     let title = model.title.clone().unwrap_or_else(|| model.name.clone());
@@ -72,10 +62,10 @@ fn tokens(compiled: &Compiled, source_name: &str, float: Option<Float>, bodies: 
     });
     let params = params_struct(compiled);
     let base = base_scope(compiled, bodies);
-    let functions = model_functions(compiled, &base, mode);
-    let plant = plant::plant(compiled, &base, mode);
+    let functions = model_functions(compiled, &base);
+    let plant = plant::plant(compiled, &base);
     let controllers: Vec<TokenStream> =
-        compiled.ir.controllers.iter().map(|c| controller::controller(compiled, c, &base, mode)).collect();
+        compiled.ir.controllers.iter().map(|c| controller::controller(compiled, c, &base)).collect();
     let (dynamics, output_and_lie) = functions;
     quote! {
         #[doc = #doc_title]
@@ -178,14 +168,14 @@ fn params_struct(compiled: &Compiled) -> TokenStream {
 
 /// The model's functions: `dynamics` (and `dynamics_with` its disturbances), then
 /// `output` with `Lie` and `lie`.
-fn model_functions(compiled: &Compiled, base: &Scope, mode: Mode) -> (TokenStream, TokenStream) {
+fn model_functions(compiled: &Compiled, base: &Scope) -> (TokenStream, TokenStream) {
     let model = &compiled.analyzed.model;
     let ir = &compiled.ir;
     let exprs = &model.exprs;
     let state_bind = bind_array(model.states.iter().map(|s| s.name.as_str()), quote!(x));
-    let output_body = function_body(compiled, &ir.output, base, mode, &[], "h(x)");
+    let output_body = function_body(compiled, &ir.output, base, "h(x)");
     let output_values = program_outputs(exprs, &ir.output, base);
-    let lie_body = function_body(compiled, &ir.lie, base, mode, &[], "L_f^k h and the decoupling matrix");
+    let lie_body = function_body(compiled, &ir.lie, base, "L_f^k h and the decoupling matrix");
     let lie_values = program_outputs(exprs, &ir.lie, base);
     let (lf_values, decoupling_values) = lie_values.split_at(ir.ref_len);
     let decoupling_rows: Vec<TokenStream> =
@@ -266,16 +256,10 @@ fn bind_array<'a>(names: impl Iterator<Item = &'a str>, array: TokenStream) -> T
     quote!(let [#(#locals),*] = *#array;)
 }
 
-fn function_body(
-    compiled: &Compiled,
-    program: &Program,
-    scope: &Scope,
-    mode: Mode,
-    _: &[SymbolId],
-    what: &str,
-) -> TokenStream {
+/// A function's statements, headed (in `liectl emit`) by what they compute.
+fn function_body(compiled: &Compiled, program: &Program, scope: &Scope, what: &str) -> TokenStream {
     let mut comments = HashMap::new();
-    if mode == Mode::Emit && !program.instructions.is_empty() {
+    if scope.writes_comments() && !program.instructions.is_empty() {
         comments.insert(0, format!("{what}: {}", operations(program.operation_count())));
     }
     let all = vec![true; program.instructions.len()];
@@ -286,33 +270,9 @@ fn program_outputs(exprs: &crate::sym::Exprs, program: &Program, scope: &Scope) 
     program.outputs.iter().map(|&o| scope.operand(exprs, o)).collect()
 }
 
-/// An `f64` literal of exactly `v`.
+/// An `f64` literal of exactly `v` ([`program::f64_text`]).
 fn f64_literal(v: f64) -> TokenStream {
-    float_literal(quote!(f64), v.is_infinite(), v < 0.0, || {
-        proc_macro2::Literal::f64_unsuffixed(if v < 0.0 { -v } else { v })
-    })
-}
-
-/// A float of type `ty`: `ty::INFINITY` or `ty::NEG_INFINITY` where infinite, else the
-/// literal of its magnitude, negated where negative.
-fn float_literal(
-    ty: TokenStream,
-    infinite: bool,
-    negative: bool,
-    magnitude: impl FnOnce() -> proc_macro2::Literal,
-) -> TokenStream {
-    match (infinite, negative) {
-        (true, false) => quote!(#ty::INFINITY),
-        (true, true) => quote!(#ty::NEG_INFINITY),
-        (false, true) => {
-            let lit = magnitude();
-            quote!(-#lit)
-        }
-        (false, false) => {
-            let lit = magnitude();
-            quote!(#lit)
-        }
-    }
+    program::f64_text(v).parse().expect("an f64 literal")
 }
 
 fn dynamics_docs(compiled: &Compiled) -> String {

@@ -7,14 +7,14 @@
 //! the same terms in the same order. So in `f64` it gives the interpreted plant's bits, and
 //! RK4 over it (`liectl_runtime::Dynamics::advance`) the interpreted plant's trajectory.
 
+use super::names;
 use super::program::{self, Hoisted, Scope};
-use super::{Mode, names};
 use crate::Compiled;
 use proc_macro2::TokenStream;
 use quote::quote;
 use std::collections::HashMap;
 
-pub fn plant(compiled: &Compiled, base: &Scope, mode: Mode) -> TokenStream {
+pub fn plant(compiled: &Compiled, base: &Scope) -> TokenStream {
     let model = &compiled.analyzed.model;
     let exprs = &model.exprs;
     let ir = &compiled.ir.plant;
@@ -27,7 +27,7 @@ pub fn plant(compiled: &Compiled, base: &Scope, mode: Mode) -> TokenStream {
     let hoisted = Hoisted::new(program, |s| !ir.varying.contains(&s));
     let mut step_comments = HashMap::new();
     let mut derive_comments = HashMap::new();
-    if mode == Mode::Emit {
+    if base.writes_comments() {
         if let Some(first) = hoisted.variant.iter().position(|v| *v) {
             let text = format!("f(x, d) and g(x, d): {}", super::operations(hoisted.variant_count()));
             step_comments.insert(first, text);

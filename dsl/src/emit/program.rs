@@ -41,6 +41,12 @@ impl Scope {
         self.symbols.insert(s, (text, tokens));
     }
 
+    /// Whether the statements carry `//` comments: in `liectl emit`'s file, not in what
+    /// `model!` expands to.
+    pub fn writes_comments(&self) -> bool {
+        self.bodies.is_some()
+    }
+
     pub fn operand(&self, exprs: &Exprs, o: Operand) -> TokenStream {
         match o {
             Operand::Symbol(s) if self.symbols.contains_key(&s) => self.symbols[&s].1.clone(),
@@ -132,9 +138,15 @@ pub fn constant(n: Number) -> TokenStream {
     constant_text(n).parse().expect("a constant")
 }
 
+/// [`constant`] as text.
 pub fn constant_text(n: Number) -> String {
-    let v = n.to_f64();
-    let literal = if v.is_finite() {
+    format!("T::from_f64({})", f64_text(n.to_f64()))
+}
+
+/// An `f64` literal of exactly `v` as text (its shortest decimal, which reads back to
+/// `v`; `f64::INFINITY`, `f64::NEG_INFINITY` or `f64::NAN` where it is not finite).
+pub fn f64_text(v: f64) -> String {
+    if v.is_finite() {
         proc_macro2::Literal::f64_unsuffixed(v).to_string()
     } else if v.is_nan() {
         "f64::NAN".into()
@@ -142,8 +154,7 @@ pub fn constant_text(n: Number) -> String {
         "f64::INFINITY".into()
     } else {
         "f64::NEG_INFINITY".into()
-    };
-    format!("T::from_f64({literal})")
+    }
 }
 
 /// The statements computing the instructions of `program` that `emit` selects;
