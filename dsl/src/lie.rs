@@ -479,6 +479,9 @@ fn kink(model: &mut Model, index: usize, lf: &[ExprId], f: &[ExprId], g: &[Vec<E
                 _ => None,
             })
             .collect();
+        if kinks.is_empty() {
+            continue;
+        }
         let mut fields = vec![(along(f), format!("L_f^{} {}", k + 1, model.outputs[index].name))];
         if k + 1 == lf.len() {
             for (j, gj) in g.iter().enumerate() {

@@ -116,7 +116,8 @@ pub fn chattering(c: &Controller, sta: &Sta, model: &Model, analysis: &Analysis,
     let b = decoupling_at_operating_point(model, analysis)?;
     let (w, a) = (sta.w[0].to_f64(), sta.a[0].to_f64());
     let range = hi - lo;
-    let amplitude = sta_chatter(a / w.sqrt()) * w * dt / b.abs();
+    let per_w_dt = sta_chatter(a / w.sqrt());
+    let amplitude = per_w_dt * w * dt / b.abs();
     if !(amplitude > CHATTER_FRACTION * range) || !range.is_finite() {
         return None;
     }
@@ -137,7 +138,7 @@ pub fn chattering(c: &Controller, sta: &Sta, model: &Model, analysis: &Analysis,
         .at(c.span, format!("a = {}, W = {}", short(a), short(w)))
         .note(format!(
             "sampled, σ settles to a limit cycle of O(W dt^2) and the twisting control to one of O(W dt): the sampled loop, run for these gains, gives {} of W dt peak to peak, divided by |L_g L_f^(r-1) h| = {} at the operating point",
-            short(sta_chatter(a / w.sqrt())),
+            short(per_w_dt),
             short(b.abs())
         ))
         .help(format!(
